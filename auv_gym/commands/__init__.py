@@ -1,0 +1,1 @@
+"""Subcommands of ``auv-gym`` (one module each; see :mod:`auv_gym.cli`)."""
