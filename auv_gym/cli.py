@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import itertools
 import json
 import math
 import sys
@@ -53,7 +54,7 @@ def times_list(option: str, text: str) -> list[float]:
     vals = float_list(option, text)
     if any(v < 0 for v in vals):
         raise UsageError(f"{option}: times must be >= 0, got {text!r}")
-    if any(b < a for a, b in zip(vals, vals[1:])):
+    if any(b < a for a, b in itertools.pairwise(vals)):
         raise UsageError(f"{option}: times must be in non-decreasing order, got {text!r}")
     return vals
 

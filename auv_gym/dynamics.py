@@ -149,7 +149,7 @@ def jacobian(x: npt.ArrayLike, params: VehicleParams) -> Array:
     x = np.asarray(x, dtype=np.float64)
     x1, x2, x3, x4, x5, x6 = np.moveaxis(x, -1, 0)
     c4, c5, c6 = params.inertia_terms
-    J = np.zeros(x.shape + (STATE_DIM,))
+    J = np.zeros((*x.shape, STATE_DIM))
     # a1 = x2 x6 - x3 x5
     J[..., 0, 1], J[..., 0, 2], J[..., 0, 4], J[..., 0, 5] = x6, -x5, -x3, x2
     # a2 = x3 x4 - x1 x6

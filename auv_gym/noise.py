@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Union
 
 import numpy as np
 import numpy.typing as npt
@@ -84,7 +83,7 @@ class ForceProportionalNoise:
         return np.abs(tau) * params.input_scale * np.asarray(self.rel)
 
 
-NoiseModel = Union[AdditiveNoise, ForceProportionalNoise]
+NoiseModel = AdditiveNoise | ForceProportionalNoise
 
 #: eq. (9): the paper's first ("lower") set of diffusion parameters.
 PAPER_LOW = AdditiveNoise((4e-4, 2e-4, 4e-4, 1e-4, 1e-4, 8e-5))
@@ -116,7 +115,7 @@ def noise_preset(name: str) -> AdditiveNoise:
 def diffusion_cov(noise: NoiseModel, tau: npt.ArrayLike, params: VehicleParams) -> Array:
     """b bᵀ (= diag(g²)), shape (..., 6, 6); SPEC §3 erratum 2: no mixed terms."""
     g = noise.diag(tau, params)
-    out = np.zeros(g.shape + (STATE_DIM,))
+    out = np.zeros((*g.shape, STATE_DIM))
     idx = np.arange(STATE_DIM)
     out[..., idx, idx] = g * g
     return out
