@@ -1,0 +1,415 @@
+"""Gaussian-closure moment predictor of the paper (eq. 5–8, SPEC §2).
+
+For the Itô SDE ``dx = a(x, tau) dt + b dB`` (eq. 3) with the quadratic drift of eq. 2
+and a diffusion ``b`` that does not depend on the state, the mean ``<x>`` and the
+covariance ``P`` obey
+
+    d<x>/dt = a(<x>) + ½ Σ_pq P_pq ∂²a/∂x_p∂x_q              (eq. 5a; written out: eq. 7)
+    dP/dt   = J P + P Jᵀ + b bᵀ,   J = ∂a/∂x at <x>           (eq. 5b; diagonal: eq. 8)
+
+Eq. 5a is *exact* for this drift (a is quadratic, so E[a(x)] needs only the first two
+moments). Eq. 5b is exact up to the Gaussian closure: d/dt E[x_i x_j] involves third
+moments, and the closure sets the third *central* moments to zero (see
+:mod:`auv_gym.symbolic`, which derives both equations from the backward operator, eq. A.2,
+and checks them against this module).
+
+The paper's errata (SPEC §3) are corrected here:
+
+* erratum 1 — eq. 7's A6 reads ``N/I_x``; it is ``N/I_z`` (the drift, eq. 2, is used
+  directly, so A6 = N/Iz + (Ix-Iy)/Iz (<x4><x5> + P45));
+* erratum 2 — with diagonal ``b``, ``b bᵀ = diag(g²)``: no mixed diffusion terms
+  ``g_i g_j`` (eq. 4, A.3) enter 5b (:func:`auv_gym.noise.diffusion_cov`);
+* erratum 3 — eq. 8 lists only the diagonal of 5b; the full symmetric 6×6 ``P``
+  (21 unknowns) is propagated here, off-diagonal entries from 5b.
+
+Forces ``tau`` are held constant over each call. Two integrators:
+
+* :func:`predict` — the reference: scipy's adaptive DOP853 on the 6 + 21 unknowns (mean and
+  the upper triangle of P) with tight tolerances (rtol 1e-10, atol 1e-13 by default);
+  output symmetric by construction and checked positive semi-definite.
+* :func:`propagate_moments` — the cheap step for an EKF's predict between measurements:
+  classical RK4 on flat numpy arrays, batch-capable, with the step size chosen from the
+  state so that ``h·ρ ≤ 0.05`` (ρ a bound on the spectral radius of J, see
+  :func:`_rk4_steps`); its local relative error is then of order (0.05)⁵/120 ≈ 3e-9
+  per step (the tests check it against :func:`predict` to 1e-9).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.integrate import solve_ivp
+
+from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift, hessian, jacobian
+from auv_gym.noise import NoiseModel, diffusion_cov
+
+__all__ = [
+    "MomentSolution",
+    "moment_rhs",
+    "pack",
+    "predict",
+    "propagate_moments",
+    "unpack",
+]
+
+_IU = np.triu_indices(STATE_DIM)
+#: 6 mean entries + 21 upper-triangle covariance entries.
+N_UNKNOWNS = STATE_DIM + len(_IU[0])
+
+
+def moment_rhs(
+    mean: npt.ArrayLike,
+    P: npt.ArrayLike,
+    tau: npt.ArrayLike,
+    params: VehicleParams,
+    noise: NoiseModel,
+    second_order: bool = True,
+) -> tuple[Array, Array]:
+    """Right-hand side of the moment equations 5a/5b (written out: eq. 7 and eq. 8).
+
+    ``dmean = a(mean, tau) + ½ Σ_pq P_pq H_·pq`` (eq. 5a; H the constant Hessian of the
+    quadratic drift) and ``dP = J P + P Jᵀ + b bᵀ`` (eq. 5b, J = ∂a/∂x at the mean).
+    Errata of SPEC §3 applied: A6 uses N/Iz (the drift of eq. 2 is evaluated, not eq. 7
+    as printed); ``b bᵀ = diag(g²)`` without mixed terms; all 21 entries of P, not only
+    eq. 8's diagonal. The ½ Σ P ∂²(bbᵀ) term of the paper's 5b vanishes: b does not
+    depend on the state.
+
+    Args:
+        mean: means, shape (..., 6).
+        P: covariances, shape (..., 6, 6), symmetric.
+        tau: constant forces and moments, broadcastable to mean.
+        params: the vehicle.
+        noise: the diffusion model (additive or force-proportional).
+        second_order: keep the mean correction ½ Σ P_pq ∂²a/∂x_p∂x_q (eq. 5a). ``False``
+            drops it (the predict step of a first-order EKF).
+
+    Returns:
+        (dmean, dP), shapes (..., 6) and (..., 6, 6); dP is exactly symmetric.
+    """
+    mean = np.asarray(mean, dtype=np.float64)
+    P = np.asarray(P, dtype=np.float64)
+    dmean = drift(mean, tau, params)
+    if second_order:
+        dmean = dmean + 0.5 * np.einsum("ipq,...pq->...i", hessian(params), P)
+    JP = jacobian(mean, params) @ P
+    dP = JP + np.swapaxes(JP, -1, -2) + diffusion_cov(noise, tau, params)
+    return dmean, dP
+
+
+def pack(mean: npt.ArrayLike, P: npt.ArrayLike) -> Array:
+    """(mean (..., 6), P (..., 6, 6)) → flat (..., 27): mean, then P's upper triangle."""
+    mean = np.asarray(mean, dtype=np.float64)
+    P = np.asarray(P, dtype=np.float64)
+    return np.concatenate([mean, P[..., _IU[0], _IU[1]]], axis=-1)
+
+
+def unpack(y: npt.ArrayLike) -> tuple[Array, Array]:
+    """Inverse of :func:`pack`: flat (..., 27) → (mean (..., 6), symmetric P (..., 6, 6))."""
+    y = np.asarray(y, dtype=np.float64)
+    mean = y[..., :STATE_DIM]
+    P = np.zeros((*y.shape[:-1], STATE_DIM, STATE_DIM))
+    P[..., _IU[0], _IU[1]] = y[..., STATE_DIM:]
+    P[..., _IU[1], _IU[0]] = y[..., STATE_DIM:]
+    return mean, P
+
+
+def psd_tolerance(P: Array, rtol: float, atol: float) -> Array:
+    """Tolerance on the smallest eigenvalue of a computed covariance.
+
+    The ODE solver controls each entry to about ``atol + rtol·|P|``; an eigenvalue of a
+    6×6 matrix perturbed entrywise by ε moves by at most 6ε. A safety factor 10 on top.
+    """
+    scale = np.max(np.abs(P), axis=(-1, -2))
+    return 60.0 * (atol + rtol * scale)
+
+
+@dataclass(frozen=True)
+class MomentSolution:
+    """Mean and covariance of the state at the requested times (eq. 5–8).
+
+    Attributes:
+        times: output times in s, shape (T,).
+        mean: E[x](t), shape (T, 6).
+        cov: covariance P(t), shape (T, 6, 6), symmetric.
+        second_order: whether the mean carried eq. 5a's second-order correction.
+        rtol, atol: the tolerances the ODE was solved with.
+        nfev: right-hand-side evaluations the solver used.
+    """
+
+    times: Array
+    mean: Array
+    cov: Array
+    second_order: bool = True
+    rtol: float = 1e-10
+    atol: float = 1e-13
+    nfev: int = 0
+
+    def min_eigenvalue(self) -> Array:
+        """Smallest eigenvalue of P at each time, shape (T,) (≥ -psd_tolerance)."""
+        return np.linalg.eigvalsh(self.cov)[:, 0]
+
+    def psd_tolerance(self) -> Array:
+        """The tolerance the PSD check allowed at each time, shape (T,)."""
+        return psd_tolerance(self.cov, self.rtol, self.atol)
+
+    @property
+    def std(self) -> Array:
+        """Standard deviations sqrt(diag P), shape (T, 6)."""
+        return np.sqrt(np.clip(np.diagonal(self.cov, axis1=-2, axis2=-1), 0.0, None))
+
+    def expected_invariants(self, params: VehicleParams) -> dict[str, Array]:
+        """E of the quadratic invariants of SPEC §1 under this mean and covariance.
+
+        ``speed_sq`` = E|v|² = |<v>|² + tr P_vv, ``angmom_sq`` = Σ I_i² (<ω_i>² + P_ωiωi),
+        ``energy2`` = Σ I_i (<ω_i>² + P_ωiωi); each shape (T,).
+        """
+        second = self.mean**2 + np.diagonal(self.cov, axis1=-2, axis2=-1)
+        inertia = params.inertia
+        return {
+            "speed_sq": second[:, :3].sum(axis=-1),
+            "angmom_sq": (inertia**2 * second[:, 3:]).sum(axis=-1),
+            "energy2": (inertia * second[:, 3:]).sum(axis=-1),
+        }
+
+
+def _check_state(x: npt.ArrayLike, name: str) -> Array:
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.shape != (STATE_DIM,):
+        raise ValueError(f"{name} must have shape (6,), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _check_cov(P: npt.ArrayLike, name: str, batch_shape: tuple[int, ...] = ()) -> Array:
+    arr = np.asarray(P, dtype=np.float64)
+    want = (*batch_shape, STATE_DIM, STATE_DIM)
+    if arr.shape != want:
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    scale = max(1.0, float(np.max(np.abs(arr)))) if arr.size else 1.0
+    asym = float(np.max(np.abs(arr - np.swapaxes(arr, -1, -2)))) if arr.size else 0.0
+    if asym > 1e-12 * scale:
+        raise ValueError(f"{name} must be symmetric (max |P - Pᵀ| = {asym:.3g})")
+    arr = 0.5 * (arr + np.swapaxes(arr, -1, -2))
+    if arr.size:
+        lam = float(np.min(np.linalg.eigvalsh(arr)))
+        if lam < -1e-12 * scale:
+            raise ValueError(
+                f"{name} must be positive semi-definite (smallest eigenvalue {lam:.3g})"
+            )
+    return arr
+
+
+def _check_times(times: npt.ArrayLike) -> Array:
+    t = np.asarray(times, dtype=np.float64)
+    if t.ndim != 1 or t.size == 0:
+        raise ValueError(f"times must be a non-empty 1-D sequence, got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"times must be finite, got {t.tolist()}")
+    if np.any(t < 0):
+        raise ValueError(f"times must be >= 0, got {t.tolist()}")
+    if np.any(np.diff(t) < 0):
+        raise ValueError("times must be in non-decreasing order")
+    return t
+
+
+def _check_tolerances(rtol: float, atol: float) -> None:
+    for name, v in (("rtol", rtol), ("atol", atol)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+
+
+def predict(
+    params: VehicleParams,
+    noise: NoiseModel,
+    x0: npt.ArrayLike,
+    tau: npt.ArrayLike,
+    times: npt.ArrayLike,
+    P0: npt.ArrayLike | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-13,
+    second_order: bool = True,
+) -> MomentSolution:
+    """Solve the moment equations 5a/5b (eq. 7–8, full 6×6 P) from t = 0 to the times.
+
+    The mean starts at ``x0`` and the covariance at ``P0`` (default 0: a known initial
+    state, as in the paper's section 4); ``tau`` is constant. The 6 + 21 unknowns (mean
+    and P's upper triangle) are integrated with scipy's DOP853 (the system is not stiff:
+    J's eigenvalues are of the order of the angular rates), output at ``times`` by its
+    dense output. P is symmetric by construction; its positive semi-definiteness (which
+    5b preserves exactly: P(t) = Φ P0 Φᵀ + ∫ Φ b bᵀ Φᵀ) is checked at every output time.
+
+    Args:
+        params: the vehicle.
+        noise: the diffusion model.
+        x0: initial mean, shape (6,), finite.
+        tau: constant forces and moments, shape (6,).
+        times: output times in s, 1-D, finite, >= 0, non-decreasing.
+        P0: initial covariance, shape (6, 6), symmetric PSD; default zeros.
+        rtol, atol: tolerances of the ODE solver.
+        second_order: keep eq. 5a's mean correction (see :func:`moment_rhs`).
+
+    Returns:
+        The :class:`MomentSolution`.
+
+    Raises:
+        ValueError: bad input, naming the parameter.
+        RuntimeError: the solver failed, produced non-finite values, or P lost positive
+            semi-definiteness beyond the solver's tolerance.
+    """
+    x0 = _check_state(x0, "x0")
+    tau = _check_state(tau, "tau")
+    t = _check_times(times)
+    P0 = np.zeros((STATE_DIM, STATE_DIM)) if P0 is None else _check_cov(P0, "P0")
+    _check_tolerances(rtol, atol)
+    Q = diffusion_cov(noise, tau, params)
+    half_H = 0.5 * hessian(params) if second_order else None
+
+    def rhs(_t: float, y: Array) -> Array:
+        m, P = unpack(y)
+        dm = drift(m, tau, params)
+        if half_H is not None:
+            dm = dm + np.einsum("ipq,pq->i", half_H, P)
+        JP = jacobian(m, params) @ P
+        dP = JP + JP.T + Q
+        return np.concatenate([dm, dP[_IU]])
+
+    y0 = pack(x0, P0)
+    t_end = float(t[-1])
+    nfev = 0
+    if t_end == 0.0:
+        ys = np.repeat(y0[None, :], t.size, axis=0)
+    else:
+        uniq, inverse = np.unique(t, return_inverse=True)
+        sol = solve_ivp(rhs, (0.0, t_end), y0, method="DOP853", t_eval=uniq,
+                        rtol=rtol, atol=atol)
+        if not sol.success:
+            raise RuntimeError(f"moment equations: solver failed: {sol.message}")
+        ys = sol.y.T[inverse]
+        nfev = int(sol.nfev)
+    if not np.all(np.isfinite(ys)):
+        raise RuntimeError("moment equations produced non-finite values")
+    mean, cov = unpack(ys)
+    out = MomentSolution(times=t, mean=mean, cov=cov, second_order=second_order,
+                         rtol=float(rtol), atol=float(atol), nfev=nfev)
+    lam = out.min_eigenvalue()
+    tol = out.psd_tolerance()
+    bad = np.nonzero(lam < -tol)[0]
+    if bad.size:
+        k = int(bad[0])
+        raise RuntimeError(
+            f"covariance lost positive semi-definiteness at t = {t[k]:g} s: smallest "
+            f"eigenvalue {lam[k]:.3g} < -{tol[k]:.3g} (tighten rtol/atol)"
+        )
+    return out
+
+
+#: Largest h·ρ allowed per RK4 step in :func:`propagate_moments` (ρ ≥ spectral radius of J).
+RK4_H_RHO = 0.05
+
+
+def _rk4_steps(mean: Array, P: Array, params: VehicleParams, duration: float,
+               max_step: float) -> int:
+    """Number of equal RK4 steps over ``duration``.
+
+    ρ = max over the batch of the ∞-norm of J (a bound on its spectral radius, which sets
+    the local error of RK4 on the linear part, C (hρ)⁵/120) plus ‖P‖-driven growth of the
+    mean correction, which is of the same order; h is the largest step with h·ρ ≤ 0.05
+    and h ≤ max_step.
+    """
+    J = jacobian(mean, params)
+    rho = float(np.max(np.sum(np.abs(J), axis=-1))) if J.size else 0.0
+    # The mean correction couples P into the mean at the rate |H||P|/|mean|: bound it
+    # by the Jacobian at a state of size sqrt(max diag P) (the spread of the state).
+    spread = math.sqrt(max(0.0, float(np.max(np.diagonal(P, axis1=-2, axis2=-1)))))
+    rho += spread * float(np.max(np.sum(np.abs(hessian(params)), axis=(-1, -2))))
+    h = max_step if rho == 0.0 else min(max_step, RK4_H_RHO / rho)
+    return max(1, math.ceil(duration / h - 1e-12))
+
+
+def propagate_moments(
+    mean: npt.ArrayLike,
+    P: npt.ArrayLike,
+    tau: npt.ArrayLike,
+    duration: float,
+    params: VehicleParams,
+    noise: NoiseModel,
+    second_order: bool = True,
+    max_step: float = 0.1,
+    method: str = "rk4",
+    rtol: float = 1e-10,
+    atol: float = 1e-13,
+) -> tuple[Array, Array]:
+    """Mean and covariance after ``duration`` s of eq. 5a/5b (an EKF predict step).
+
+    ``method="rk4"`` (default): classical fixed-step RK4 over ``n`` equal steps, with
+    h = duration/n the largest step with h·ρ ≤ 0.05 and h ≤ ``max_step`` (ρ bounds the
+    spectral radius of J, see :func:`_rk4_steps`). Works on batches: mean (..., 6),
+    P (..., 6, 6), tau broadcastable to mean, all rows sharing the step size. No scipy
+    overhead: about 4 × n evaluations of :func:`moment_rhs`. Measured against
+    :func:`predict` at rtol 1e-10, its relative error is below 1e-9 (tests).
+    ``method="dop853"``: scipy's adaptive DOP853 with ``rtol``/``atol`` (single state only).
+
+    Args:
+        mean: means, shape (..., 6).
+        P: covariances, shape (..., 6, 6), symmetric.
+        tau: constant forces and moments over the step.
+        duration: the time step in s, >= 0.
+        params: the vehicle.
+        noise: the diffusion model.
+        second_order: keep eq. 5a's mean correction (False: first-order EKF).
+        max_step: the largest RK4 step in s.
+        method: ``"rk4"`` or ``"dop853"``.
+        rtol, atol: DOP853 tolerances (ignored by RK4).
+
+    Returns:
+        (mean, P) at the end of the step; P exactly symmetric.
+    """
+    mean = np.asarray(mean, dtype=np.float64)
+    P = np.asarray(P, dtype=np.float64)
+    if mean.ndim == 0 or mean.shape[-1] != STATE_DIM:
+        raise ValueError(f"mean must have last axis of length 6, got shape {mean.shape}")
+    if P.shape != (*mean.shape, STATE_DIM):
+        raise ValueError(f"P must have shape {(*mean.shape, STATE_DIM)}, got {P.shape}")
+    tau = np.asarray(tau, dtype=np.float64)
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError):
+        raise ValueError(f"duration must be a number, got {duration!r}") from None
+    if not (math.isfinite(duration) and duration >= 0):
+        raise ValueError(f"duration must be finite and >= 0, got {duration}")
+    if not (math.isfinite(max_step) and max_step > 0):
+        raise ValueError(f"max_step must be finite and > 0, got {max_step}")
+    if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(P))):
+        raise ValueError("mean and P must be finite")
+    if duration == 0.0:
+        return mean.copy(), 0.5 * (P + np.swapaxes(P, -1, -2))
+    if method == "dop853":
+        if mean.shape != (STATE_DIM,):
+            raise ValueError("method='dop853' takes a single state (mean of shape (6,))")
+        sol = predict(params, noise, mean, np.broadcast_to(tau, (STATE_DIM,)),
+                      [duration], P0=P, rtol=rtol, atol=atol, second_order=second_order)
+        return sol.mean[-1], sol.cov[-1]
+    if method != "rk4":
+        raise ValueError(f"method must be 'rk4' or 'dop853', got {method!r}")
+
+    n = _rk4_steps(mean, P, params, duration, max_step)
+    h = duration / n
+    m, S = mean.copy(), 0.5 * (P + np.swapaxes(P, -1, -2))
+    for _ in range(n):
+        k1m, k1P = moment_rhs(m, S, tau, params, noise, second_order)
+        k2m, k2P = moment_rhs(m + 0.5 * h * k1m, S + 0.5 * h * k1P, tau, params, noise,
+                              second_order)
+        k3m, k3P = moment_rhs(m + 0.5 * h * k2m, S + 0.5 * h * k2P, tau, params, noise,
+                              second_order)
+        k4m, k4P = moment_rhs(m + h * k3m, S + h * k3P, tau, params, noise, second_order)
+        m = m + (h / 6.0) * (k1m + 2.0 * k2m + 2.0 * k3m + k4m)
+        S = S + (h / 6.0) * (k1P + 2.0 * k2P + 2.0 * k3P + k4P)
+    if not (np.all(np.isfinite(m)) and np.all(np.isfinite(S))):
+        raise RuntimeError("propagate_moments produced non-finite values")
+    return m, S
