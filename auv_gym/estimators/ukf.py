@@ -1,0 +1,233 @@
+"""Unscented Kalman filter with a batched process model, and the sigma-point moment ODE.
+
+:class:`BatchedUKF` is a filterpy ``UnscentedKalmanFilter`` on the paper's model:
+
+* **Sigma points.** Merwe's scaled points with α = 1, β = 2, κ = 0 by default
+  (2n + 1 = 13 points at ±√n σ along the columns of a Cholesky factor; weights
+  Wm = (0, 1/12, …), Wc = (2, 1/12, …), all non-negative, so the predicted covariance is
+  positive semi-definite by construction; the usual α = 1e-3 gives W0 ≈ -10⁶ and loses
+  positive definiteness to round-off).
+* **Process model, batched.** filterpy's ``compute_process_sigmas`` calls ``fx(x, dt)`` once
+  per sigma point in a Python loop. Here it is overridden: all sigma points go through
+  one vectorised RK4 integration of the deterministic drift ``dx/dt = a(x, tau)`` (eq. 2),
+  :func:`drift_rk4` on the (13, 6) array. ``batched=False`` keeps filterpy's stock loop
+  with the same RK4 per point, for the benchmark ``scripts/bench_ukf.py``.
+* **Process noise, integrated.** Over an interval Δ the noise enters as
+  ``Q = ∫₀^Δ e^{J s} b bᵀ e^{Jᵀ s} ds`` with J = ∂a/∂x at the prior mean (the local
+  linearization of the SDE eq. 3), computed exactly for that J by Van Loan's matrix
+  exponential (:func:`van_loan`, summed as a series); b bᵀ from
+  :func:`auv_gym.noise.diffusion_cov` (additive or force-proportional: it depends on tau
+  only). This is the discretization consistent with
+  the SDE to first order in the linearization (Q ≈ b bᵀ Δ + O(Δ²)), additive to the
+  sigma-point spread of the deterministic flow.
+
+The update is filterpy's (``P - K S Kᵀ``); the base class symmetrizes and repairs it, and
+the sigma points are regenerated from the posterior after every step, so two sensors
+that fire at the same instant are fused sequentially and correctly.
+
+The module also has the *continuous* sigma-point moment equations
+(:func:`sigma_point_moment_rhs`): dm/dt = Σ Wᵢ a(χᵢ), dP/dt = Σ Wᵢ [(χᵢ - m) a(χᵢ)ᵀ + a(χᵢ)
+(χᵢ - m)ᵀ] + b bᵀ. For a symmetric rule exact to degree 3 and the quadratic drift of
+eq. 2 they coincide with eq. 5a/5b (E a(x) needs moments up to 2; E (x - m) a(x)ᵀ needs
+moments up to 3, whose odd central ones vanish): a cross-check of the moment predictor.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift, jacobian
+from auv_gym.estimators.base import Estimator
+from auv_gym.noise import NoiseModel, diffusion_cov
+from auv_gym.sensors import Sensor
+
+
+def drift_rk4(x: npt.ArrayLike, tau: npt.ArrayLike, params: VehicleParams, duration: float,
+              max_step: float = 0.02) -> Array:
+    """Integrate the noise-free flow dx/dt = a(x, tau) (eq. 2) over ``duration`` by RK4.
+
+    ``ceil(duration / max_step)`` equal classical RK4 steps; vectorised over any leading
+    axes of ``x`` (shape (..., 6)), so a whole set of sigma points is one call.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if duration <= 0.0:
+        return x.copy()
+    n = max(1, math.ceil(duration / max_step - 1e-12))
+    h = duration / n
+    for _ in range(n):
+        k1 = drift(x, tau, params)
+        k2 = drift(x + 0.5 * h * k1, tau, params)
+        k3 = drift(x + 0.5 * h * k2, tau, params)
+        k4 = drift(x + h * k3, tau, params)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def van_loan(J: npt.ArrayLike, Qc: npt.ArrayLike, dt: float) -> tuple[Array, Array]:
+    """Discretize dx = J x dt + b dB over ``dt``: Φ = e^{J dt} and
+    Q = ∫₀^dt e^{J s} Qc e^{Jᵀ s} ds, Qc = b bᵀ (Van Loan 1978, "Computing integrals
+    involving the matrix exponential").
+
+    Van Loan's block formula exp([[-J, Qc], [0, Jᵀ]] dt) = [[·, G12], [0, G22]], Φ = G22ᵀ,
+    Q = Φ G12 is evaluated here through its Taylor series, which needs only 6×6 products:
+    with F(s) = e^{J s} Qc e^{Jᵀ s}, F' = J F + F Jᵀ, so
+
+        Q(h) = Σ_{k≥0} h^{k+1}/(k+1)! L^k(Qc),   L(X) = J X + X Jᵀ,   Φ(h) = Σ (J h)^k/k!,
+
+    summed to round-off for h with ‖J‖₁ h ≤ 1/4, then doubled exactly s times,
+    Q(2h) = Φ(h) Q(h) Φ(h)ᵀ + Q(h), Φ(2h) = Φ(h)². (scipy's ``expm`` of the 12×12 block
+    gives the same numbers, see the tests, but costs more and is slowed badly by BLAS
+    threads on a loaded machine.)
+    """
+    J = np.asarray(J, dtype=np.float64)
+    Qc = np.asarray(Qc, dtype=np.float64)
+    dt = float(dt)
+    if not (math.isfinite(dt) and dt >= 0):
+        raise ValueError(f"dt must be finite and >= 0, got {dt}")
+    n = J.shape[0]
+    norm = float(np.max(np.sum(np.abs(J), axis=0))) * dt
+    s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
+    h = dt / 2**s
+    Phi = np.eye(n)
+    Q = np.zeros((n, n))
+    Jh = J * h
+    # Terms of size (‖J‖₁ h)^k / k! relative to the first; stop below 1e-17.
+    a = norm / 2**s
+    n_terms, size = 1, 1.0
+    while size > 1e-17 and n_terms < 30:
+        n_terms += 1
+        size *= a / n_terms
+    term_P = np.eye(n)
+    X = Qc * h  # h^{k+1}/(k+1)! L^k(Qc), k = 0
+    for k in range(1, n_terms + 1):
+        Q = Q + X
+        term_P = term_P @ Jh / k
+        Phi = Phi + term_P
+        JX = Jh @ X
+        X = (JX + JX.T) / (k + 1)
+    Q = Q + X
+    for _ in range(s):
+        Q = Phi @ Q @ Phi.T + Q
+        Phi = Phi @ Phi
+    return Phi, 0.5 * (Q + Q.T)
+
+
+def merwe_points(alpha: float = 1.0, beta: float = 2.0,
+                 kappa: float = 0.0) -> MerweScaledSigmaPoints:
+    """filterpy's Merwe scaled sigma points for the 6-D state (defaults: see module)."""
+    return MerweScaledSigmaPoints(STATE_DIM, alpha=alpha, beta=beta, kappa=kappa)
+
+
+def sigma_point_moment_rhs(mean: npt.ArrayLike, P: npt.ArrayLike, tau: npt.ArrayLike,
+                           params: VehicleParams, noise: NoiseModel,
+                           points: MerweScaledSigmaPoints | None = None
+                           ) -> tuple[Array, Array]:
+    """Moment equations with expectations taken by a sigma-point rule.
+
+    dm/dt = Σᵢ Wmᵢ a(χᵢ),   dP/dt = Σᵢ Wmᵢ [(χᵢ - m) a(χᵢ)ᵀ + a(χᵢ) (χᵢ - m)ᵀ] + b bᵀ,
+
+    χᵢ the points of ``points`` (default :func:`merwe_points`) for N(m, P). (The centre
+    point has χ₀ - m = 0, so Wc's β-correction would not change dP/dt.) For a rule exact
+    to degree 3 these equal eq. 5a/5b for the quadratic drift.
+    """
+    pts = merwe_points() if points is None else points
+    mean = np.asarray(mean, dtype=np.float64)
+    chi = pts.sigma_points(mean, np.asarray(P, dtype=np.float64))
+    a = drift(chi, tau, params)
+    W = np.asarray(pts.Wm)
+    dm = W @ a
+    d = chi - mean
+    C = (d * W[:, None]).T @ a
+    return dm, C + C.T + diffusion_cov(noise, tau, params)
+
+
+def propagate_sigma_moments(mean: npt.ArrayLike, P: npt.ArrayLike, tau: npt.ArrayLike,
+                            duration: float, params: VehicleParams, noise: NoiseModel,
+                            points: MerweScaledSigmaPoints | None = None,
+                            n_steps: int = 100) -> tuple[Array, Array]:
+    """Integrate :func:`sigma_point_moment_rhs` over ``duration`` by ``n_steps`` RK4 steps."""
+    if n_steps < 1:
+        raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+    m = np.asarray(mean, dtype=np.float64).copy()
+    S = np.asarray(P, dtype=np.float64).copy()
+    h = float(duration) / n_steps
+
+    def f(m_: Array, S_: Array) -> tuple[Array, Array]:
+        return sigma_point_moment_rhs(m_, 0.5 * (S_ + S_.T), tau, params, noise, points)
+
+    for _ in range(n_steps):
+        k1 = f(m, S)
+        k2 = f(m + 0.5 * h * k1[0], S + 0.5 * h * k1[1])
+        k3 = f(m + 0.5 * h * k2[0], S + 0.5 * h * k2[1])
+        k4 = f(m + h * k3[0], S + h * k3[1])
+        m = m + (h / 6.0) * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        S = S + (h / 6.0) * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    return m, 0.5 * (S + S.T)
+
+
+class BatchedUKF(Estimator, UnscentedKalmanFilter):
+    """filterpy ``UnscentedKalmanFilter`` with all sigma points propagated in one call.
+
+    Args:
+        params: the vehicle.
+        noise: the diffusion model.
+        tau: constant forces and moments, shape (6,).
+        alpha, beta, kappa: Merwe scaled sigma-point parameters.
+        max_step: largest RK4 step of the sigma-point flow, s.
+        batched: True: one vectorised RK4 call for all sigma points; False: filterpy's
+            stock per-sigma-point ``fx`` loop (same RK4, same Q), for benchmarking.
+        name: report label.
+    """
+
+    def __init__(self, params: VehicleParams, noise: NoiseModel, tau: npt.ArrayLike,
+                 alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0,
+                 max_step: float = 0.02, batched: bool = True, name: str = "ukf") -> None:
+        Estimator.__init__(self, params, noise, tau)
+        if not (math.isfinite(max_step) and max_step > 0):
+            raise ValueError(f"max_step must be finite and > 0, got {max_step}")
+        self.max_step = float(max_step)
+        self.batched = bool(batched)
+        tau_c = self.tau
+
+        def fx(x: Array, dt: float) -> Array:
+            return drift_rk4(x, tau_c, params, dt, self.max_step)
+
+        def hx(x: Array) -> Array:  # replaced per update by the sensor's own
+            return x[:3]
+
+        UnscentedKalmanFilter.__init__(self, dim_x=STATE_DIM, dim_z=3, dt=0.02, hx=hx,
+                                       fx=fx, points=merwe_points(alpha, beta, kappa))
+        self.name = name
+
+    def compute_process_sigmas(self, dt, fx=None, **fx_args):  # type: ignore[no-untyped-def]
+        """Sigma points of N(x, P) through the flow over ``dt``: one batched RK4 call."""
+        if not self.batched:
+            return UnscentedKalmanFilter.compute_process_sigmas(self, dt, fx, **fx_args)
+        sigmas = self.points_fn.sigma_points(self.x, self.P)
+        self.sigmas_f = drift_rk4(sigmas, self.tau, self.params, dt, self.max_step)
+        return None
+
+    def _reset(self, x0: Array, P0: Array) -> None:
+        self.x, self.P = x0, P0
+        self.x_prior, self.P_prior = x0.copy(), P0.copy()
+        self.x_post, self.P_post = x0.copy(), P0.copy()
+
+    def _predict(self, dt: float) -> None:
+        """Q by Van Loan at the prior mean, then filterpy's predict (batched sigma flow)."""
+        _, self.Q = van_loan(jacobian(self.x, self.params), self.Qc, dt)
+        UnscentedKalmanFilter.predict(self, dt=dt)
+
+    def _update(self, sensor: Sensor, z: Array) -> tuple[Array, Array]:
+        idx = list(sensor.indices)
+        self._dim_z = sensor.dim
+        UnscentedKalmanFilter.update(self, z, R=sensor.R, hx=lambda s: s[idx])
+        return np.asarray(self.y, dtype=np.float64), np.asarray(self.S, dtype=np.float64)
+
+    def _set_belief(self, x: Array, P: Array, changed: bool) -> None:
+        super()._set_belief(x, P, changed)
+        # Sigma points of the current belief, for a second update at the same instant.
+        self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
