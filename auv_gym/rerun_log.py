@@ -1,0 +1,1314 @@
+"""Everything Rerun: the project's entity tree, default blueprints, writers and readers.
+
+Rerun (rerun-sdk, pinned to :data:`RERUN_VERSION`; ``.rrd`` files do not carry across
+versions) records everything the project computes over time into one ``.rrd`` file that
+the Rerun viewer replays later (``auv-gym view FILE``).
+
+Design:
+
+* **One entity tree** for the whole project, spelled out below and built by the
+  ``*_entity`` helpers; two timelines, ``sim_time`` (a duration, seconds) and ``step``
+  (a sequence)::
+
+      world                          ViewCoordinates FRD: the NED frame (x north, y east, z down)
+      world/auv                      Transform3D per step: position (NED) and attitude (body→NED)
+      world/auv/body                 Ellipsoids3D, static: the hull (body x forward)
+      world/auv/axes                 Arrows3D, static: body axes x fwd, y starboard, z down
+      world/auv/velocity             Arrows3D per step: body-frame linear velocity (x1..x3)
+      world/auv/angular_velocity     Arrows3D per step: body-frame angular velocity (x4..x6)
+      world/trail                    LineStrips3D per step: the path travelled so far
+      state/v/{vx,vy,vz}             Scalars: linear velocity, m/s
+      state/omega/{p,q,r}            Scalars: angular velocity, rad/s
+      action/<name>                  Scalars: the agent's action (held over the step)
+      tau/force/{X,Y,Z}              Scalars: applied forces, N
+      tau/moment/{K,M,N}             Scalars: applied moments, N·m
+      obs/<name>                     Scalars: observations (generic envs)
+      reward                         Scalars: reward of each transition
+      predict/<v|omega>/<s>/{mean,lower,upper}     moment predictor (eq. 5), mean ± kσ
+      mc/<v|omega>/<s>/{mean,lower,upper}          Monte Carlo mean ± kσ
+      mc/paths/<v|omega>/<s>/<i>                   a few Monte Carlo sample paths
+      estimate/<name>/<v|omega>/<s>/{mean,lower,upper}   an estimator's mean ± kσ
+      nees/<name>/{value,lower,upper}              (A)NEES and its chi-square bounds
+      nis/<name>/{value,lower,upper}               (A)NIS (points at update times) and bounds
+      train/<curve>                  Scalars: learning curves (e.g. return vs timestep)
+
+* **Whole episodes are sent as columns** (``send_columns``): one call per entity, never one
+  call per sample; styling (series names, colours) is logged once, ``static=True``.
+* **A default blueprint goes with every recording** (:func:`default_blueprint`), sent as the
+  active one, so the viewer opens on a useful layout.
+* **Files are written under a temporary name** ``<path>.partial`` and renamed to ``<path>``
+  when the recording is closed, so a finished ``.rrd`` is never half-written. Data reaches
+  the ``.partial`` file every ``flush_interval_s`` seconds (Rerun's batcher tick) and at every
+  :meth:`Recording.flush`; if the writer is killed, the ``.partial`` file is what remains and
+  :func:`recover` turns its flushed prefix into a clean ``.rrd`` (``auv-gym view`` and
+  :class:`RecordingReader` do that on their own).
+* **Logging that is off costs nothing**: importing this module does not import Rerun (every
+  function imports it lazily), and :class:`EpisodeBuffer` (numpy only) is what an env appends
+  to per step; an env with logging off holds no buffer at all.
+
+Reading back goes through Rerun's own reading API (``rerun.chunk.RrdReader`` →
+chunks → Arrow record batches), wrapped by :class:`RecordingReader`; :func:`verify` runs the
+bundled ``rerun rrd verify``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import struct
+import subprocess
+import sys
+import tempfile
+import uuid
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from auv_gym.dynamics import INPUT_NAMES, INPUT_UNITS, STATE_NAMES, STATE_UNITS
+
+if TYPE_CHECKING:
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+Array = npt.NDArray[np.float64]
+
+#: The pinned rerun-sdk version (pyproject.toml); ``.rrd`` files are tied to it.
+RERUN_VERSION = "0.41.0"
+#: Application id of every recording the project writes (the viewer keys blueprints by it).
+APPLICATION_ID = "auv_gym"
+#: Suffix of a recording that is still being written (or whose writer was killed).
+PARTIAL_SUFFIX = ".partial"
+
+#: Timeline of simulated time (a duration, logged in seconds).
+TIMELINE_TIME = "sim_time"
+#: Timeline of control/integration steps (a sequence).
+TIMELINE_STEP = "step"
+
+# ---------------------------------------------------------------------------------------
+# The entity tree
+# ---------------------------------------------------------------------------------------
+WORLD = "world"
+AUV = "world/auv"
+AUV_BODY = "world/auv/body"
+AUV_AXES = "world/auv/axes"
+AUV_VELOCITY = "world/auv/velocity"
+AUV_ANGULAR_VELOCITY = "world/auv/angular_velocity"
+TRAIL = "world/trail"
+STATE = "state"
+ACTION = "action"
+TAU = "tau"
+OBS = "obs"
+REWARD = "reward"
+PREDICT = "predict"
+MC = "mc"
+MC_PATHS = "mc/paths"
+ESTIMATE = "estimate"
+NEES = "nees"
+NIS = "nis"
+TRAIN = "train"
+
+#: The group of each state component: linear (``v``) and angular (``omega``) velocity.
+STATE_GROUPS = ("v", "v", "v", "omega", "omega", "omega")
+#: The group of each input component: forces and moments.
+TAU_GROUPS = ("force", "force", "force", "moment", "moment", "moment")
+#: Band members logged under every moment/estimate entity.
+BAND_PARTS = ("mean", "lower", "upper")
+
+#: Hull of the drawn vehicle: half-lengths along body x, y, z in metres (a torpedo of
+#: 1.6 m by 0.32 m, about the displacement of the paper's 123.8 kg vehicle).
+BODY_HALF_SIZES = (0.8, 0.16, 0.16)
+
+_STATE_COLORS = ((230, 75, 60), (60, 170, 80), (60, 110, 230),
+                 (240, 150, 40), (150, 90, 200), (40, 180, 190))
+_PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+            (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
+_NAME_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
+
+
+def _join(prefix: str, path: str) -> str:
+    prefix = prefix.strip("/")
+    return f"{prefix}/{path}" if prefix else path
+
+
+def state_entity(i: int, root: str = STATE) -> str:
+    """Entity of state component ``i`` (0..5) under ``root``: ``state/v/vx`` … ``state/omega/r``.
+
+    The same sub-path names the component everywhere: ``predict/v/vx/mean``,
+    ``estimate/ekf/omega/q/upper``, ``mc/paths/v/vz/0``.
+    """
+    if not 0 <= int(i) < len(STATE_NAMES):
+        raise ValueError(f"i: state index must be in 0..5, got {i}")
+    return f"{root}/{STATE_GROUPS[i]}/{STATE_NAMES[i]}"
+
+
+def tau_entity(i: int) -> str:
+    """Entity of input component ``i`` (0..5): ``tau/force/X`` … ``tau/moment/N``."""
+    if not 0 <= int(i) < len(INPUT_NAMES):
+        raise ValueError(f"i: input index must be in 0..5, got {i}")
+    return f"{TAU}/{TAU_GROUPS[i]}/{INPUT_NAMES[i]}"
+
+
+def estimate_root(name: str) -> str:
+    """Root entity of estimator ``name``: ``estimate/<name>``."""
+    return f"{ESTIMATE}/{_check_name('name', name)}"
+
+
+def _check_name(option: str, name: str) -> str:
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise ValueError(f"{option}: must be a non-empty name of letters, digits, '_', '-', '.', "
+                         f"got {name!r}")
+    return name
+
+
+# ---------------------------------------------------------------------------------------
+# Lazy Rerun import
+# ---------------------------------------------------------------------------------------
+def _rr() -> Any:
+    import rerun
+
+    return rerun
+
+
+def _rrb() -> Any:
+    import rerun.blueprint
+
+    return rerun.blueprint
+
+
+def _stream(rec: Recording | rr.RecordingStream) -> rr.RecordingStream:
+    """The RecordingStream behind ``rec`` (a :class:`Recording` or a stream itself)."""
+    return rec.stream if isinstance(rec, Recording) else rec
+
+
+# ---------------------------------------------------------------------------------------
+# Blueprints
+# ---------------------------------------------------------------------------------------
+BlueprintKind = Literal["episode", "simulation", "estimation", "training"]
+
+
+def default_blueprint(
+    kind: BlueprintKind = "episode",
+    *,
+    estimators: Sequence[str] = (),
+    prefix: str = "",
+    with_3d: bool | None = None,
+) -> rrb.Blueprint:
+    """The layout shipped with every recording, so that it reads well from the first second.
+
+    Args:
+        kind: ``"episode"`` (the 3-D vehicle beside linear and angular velocity, actions and
+            applied forces, reward), ``"simulation"`` (one panel per state: predictor and Monte
+            Carlo mean ± kσ, sample paths, the logged state), ``"estimation"`` (one panel per
+            state: truth and each estimator's mean ± kσ; NEES and NIS with their bounds) or
+            ``"training"`` (learning curves under ``train/``).
+        estimators: Names logged with :func:`log_estimate`; with ``kind="episode"`` or
+            ``"simulation"`` they add an "Estimation" tab.
+        prefix: Entity prefix the data was logged under (see :func:`log_episode`).
+        with_3d: Add the 3-D vehicle view (default: only for ``"episode"``).
+
+    Returns:
+        A ``rerun.blueprint.Blueprint``.
+    """
+    rrb = _rrb()
+    kinds = ("episode", "simulation", "estimation", "training")
+    if kind not in kinds:
+        raise ValueError(f"kind: expected one of {kinds}, got {kind!r}")
+    estimators = [_check_name("estimators", e) for e in estimators]
+    p = lambda path: _join(prefix, path)  # noqa: E731
+
+    def vehicle() -> Any:
+        return rrb.Spatial3DView(
+            origin=p(WORLD), name="Vehicle (NED)",
+            eye_controls=rrb.EyeControls3D(tracking_entity="/" + p(AUV)))
+
+    def state_panels(extra: Sequence[str]) -> Any:
+        views = []
+        for i, (name, unit) in enumerate(zip(STATE_NAMES, STATE_UNITS)):
+            sub = state_entity(i, "")[1:]
+            contents = [p(state_entity(i))] + [p(f"{root}/{sub}/**") for root in extra]
+            views.append(rrb.TimeSeriesView(origin="/", contents=contents,
+                                            name=f"{name} [{unit}]"))
+        return rrb.Grid(*views, grid_columns=3)
+
+    def estimation() -> Any:
+        roots = [estimate_root(e) for e in estimators]
+        return rrb.Vertical(
+            state_panels(roots),
+            rrb.Horizontal(rrb.TimeSeriesView(origin=p(NEES), name="NEES"),
+                           rrb.TimeSeriesView(origin=p(NIS), name="NIS")),
+            row_shares=[3, 1], name="Estimation")
+
+    if kind == "episode":
+        series = rrb.Vertical(
+            rrb.TimeSeriesView(origin=p(f"{STATE}/v"), name="Linear velocity [m/s]"),
+            rrb.TimeSeriesView(origin=p(f"{STATE}/omega"), name="Angular velocity [rad/s]"),
+            rrb.Tabs(rrb.TimeSeriesView(origin=p(ACTION), name="Action"),
+                     rrb.TimeSeriesView(origin=p(f"{TAU}/force"), name="Force [N]"),
+                     rrb.TimeSeriesView(origin=p(f"{TAU}/moment"), name="Moment [N·m]"),
+                     rrb.TimeSeriesView(origin=p(OBS), name="Observation"),
+                     active_tab=0),
+            rrb.TimeSeriesView(origin=p(REWARD), name="Reward"),
+        )
+        main: Any = (rrb.Horizontal(vehicle(), series, column_shares=[1, 1], name="Episode")
+                     if with_3d is not False else series)
+        timeline = TIMELINE_TIME
+    elif kind == "simulation":
+        main = state_panels([PREDICT, MC, MC_PATHS])
+        if with_3d:
+            main = rrb.Horizontal(vehicle(), main, column_shares=[1, 2], name="Simulation")
+        timeline = TIMELINE_TIME
+    elif kind == "estimation":
+        main = estimation()
+        if with_3d:
+            main = rrb.Horizontal(vehicle(), main, column_shares=[1, 2])
+        timeline = TIMELINE_TIME
+    else:
+        main = rrb.TimeSeriesView(origin=p(TRAIN), name="Learning curves")
+        if with_3d:
+            main = rrb.Horizontal(vehicle(), main)
+        timeline = TIMELINE_STEP
+    if estimators and kind in ("episode", "simulation"):
+        main = rrb.Tabs(main, estimation(), active_tab=0)
+    return rrb.Blueprint(
+        main,
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="expanded", timeline=timeline),
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# Writing
+# ---------------------------------------------------------------------------------------
+class Recording:
+    """One ``.rrd`` file being written; a context manager around ``rr.RecordingStream``.
+
+    Data goes to ``<path>.partial`` (:attr:`partial_path`) and reaches it at least every
+    ``flush_interval_s`` seconds; :meth:`close` (or leaving the ``with`` block normally)
+    finalizes the file and renames it to ``path`` atomically. If the block raises, the file is
+    finalized but keeps its ``.partial`` name (it is incomplete). If the process is killed,
+    the ``.partial`` file holds everything flushed before the kill: :func:`recover` it.
+
+    Example::
+
+        with Recording("out/episode-0.rrd", blueprint="episode") as rec:
+            log_episode(rec, times, states, actions=actions, rewards=rewards)
+
+    Args:
+        path: Destination, ending in ``.rrd``; parent directories are created.
+        application_id: Rerun application id (the viewer stores layouts per id).
+        recording_name: Name shown in the viewer's recording list.
+        blueprint: A ``rerun.blueprint.Blueprint``, or a kind for :func:`default_blueprint`
+            (``"episode"``, ``"simulation"``, ``"estimation"``, ``"training"``), or None.
+            It is sent as the active and default blueprint.
+        recording_id: Rerun recording id (default: a fresh UUID).
+        flush_interval_s: Rerun batcher tick: buffered data reaches the file this often.
+
+    Raises:
+        ValueError: ``path`` does not end in ``.rrd`` or ``flush_interval_s`` is not > 0.
+        RuntimeError: Rerun is disabled (``RERUN=off`` in the environment).
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        application_id: str = APPLICATION_ID,
+        recording_name: str | None = None,
+        blueprint: rrb.Blueprint | BlueprintKind | None = None,
+        recording_id: str | None = None,
+        flush_interval_s: float = 0.2,
+    ) -> None:
+        rr = _rr()
+        self.path = Path(path)
+        if self.path.suffix != ".rrd":
+            raise ValueError(f"path: a Rerun recording must end in .rrd, got {str(path)!r}")
+        if not (np.isfinite(flush_interval_s) and flush_interval_s > 0):
+            raise ValueError(f"flush_interval_s: must be > 0, got {flush_interval_s}")
+        self.partial_path = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.stream: rr.RecordingStream = rr.RecordingStream(
+            application_id,
+            recording_id=recording_id or uuid.uuid4().hex,
+            batcher_config=rr.ChunkBatcherConfig(flush_tick=float(flush_interval_s)),
+        )
+        if not self.stream.is_enabled():
+            raise RuntimeError("Rerun logging is disabled (RERUN=off in the environment); "
+                               f"cannot write {self.path}")
+        self.stream.save(self.partial_path)
+        self.closed = False
+        if isinstance(blueprint, str):
+            blueprint = default_blueprint(blueprint)
+        if blueprint is not None:
+            self.stream.send_blueprint(blueprint, make_active=True, make_default=True)
+        if recording_name is not None:
+            self.stream.send_recording_name(str(recording_name))
+        self.stream.log(WORLD, rr.ViewCoordinates.FRD, static=True, strict=True)
+
+    def flush(self) -> None:
+        """Block until everything logged so far is in the ``.partial`` file."""
+        if not self.closed:
+            self.stream.flush()
+
+    def _finalize(self) -> None:
+        self.stream.flush()
+        self.stream.disconnect()  # drops the file sink: writes the footer, closes the file
+        self.closed = True
+
+    def close(self) -> Path:
+        """Finalize the file and rename it to :attr:`path`. Idempotent. Returns the path."""
+        if not self.closed:
+            self._finalize()
+            os.replace(self.partial_path, self.path)
+        return self.path
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if exc_type is None:
+            self.close()
+        elif not self.closed:
+            self._finalize()  # incomplete: keep the .partial name
+
+    def __repr__(self) -> str:
+        state = "closed" if self.closed else "open"
+        return f"Recording({str(self.path)!r}, {state})"
+
+
+def _as_1d(name: str, values: npt.ArrayLike) -> Array:
+    a = np.asarray(values, dtype=np.float64)
+    if a.ndim != 1:
+        raise ValueError(f"{name}: expected a 1-D array, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: values must be finite")
+    return a
+
+
+def _as_2d(name: str, values: npt.ArrayLike, rows: int | None, cols: int | None) -> Array:
+    a = np.asarray(values, dtype=np.float64)
+    if a.ndim == 1 and cols is None:
+        a = a[:, None]
+    if a.ndim != 2:
+        raise ValueError(f"{name}: expected a 2-D array (steps, components), got shape {a.shape}")
+    if rows is not None and a.shape[0] != rows:
+        raise ValueError(f"{name}: expected {rows} rows, got {a.shape[0]}")
+    if cols is not None and a.shape[1] != cols:
+        raise ValueError(f"{name}: expected {cols} columns, got {a.shape[1]}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: values must be finite")
+    return a
+
+
+def _ns(times: Array) -> npt.NDArray[np.timedelta64]:
+    """Seconds → integer nanoseconds (rounded, not truncated as ``t * 1e9`` would be)."""
+    return np.rint(times * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
+def _indexes(times: Array | None, steps: npt.NDArray[np.int64] | None) -> list[Any]:
+    rr = _rr()
+    idx = []
+    if times is not None:
+        idx.append(rr.TimeColumn(TIMELINE_TIME, duration=_ns(times)))
+    if steps is not None:
+        idx.append(rr.TimeColumn(TIMELINE_STEP, sequence=steps))
+    if not idx:
+        raise ValueError("times: need times or steps to place the data on a timeline")
+    return idx
+
+
+def _series_style(stream: Any, entity: str, name: str, color: Sequence[int] | None,
+                  width: float | None = None, points: bool = False) -> None:
+    rr = _rr()
+    kw: dict[str, Any] = {"names": name}
+    if color is not None:
+        kw["colors"] = [tuple(color)]
+    if points:
+        stream.log(entity, rr.SeriesPoints(**kw, marker_sizes=2.0), static=True, strict=True)
+    else:
+        if width is not None:
+            kw["widths"] = width
+        stream.log(entity, rr.SeriesLines(**kw), static=True, strict=True)
+
+
+def _send_scalar(stream: Any, entity: str, indexes: list[Any], values: Array) -> None:
+    rr = _rr()
+    stream.send_columns(entity, indexes=indexes, columns=rr.Scalars.columns(scalars=values),
+                        strict=True)
+
+
+def _times_steps(
+    n: int, times: npt.ArrayLike | None, steps: npt.ArrayLike | None, step_offset: int,
+) -> tuple[Array | None, npt.NDArray[np.int64]]:
+    t = None
+    if times is not None:
+        t = _as_1d("times", times)
+        if t.shape[0] != n:
+            raise ValueError(f"times: expected {n} values, got {t.shape[0]}")
+    if steps is None:
+        s = int(step_offset) + np.arange(n, dtype=np.int64)
+    else:
+        s = np.asarray(steps)
+        if s.shape != (n,) or not np.issubdtype(s.dtype, np.integer):
+            raise ValueError(f"steps: expected {n} integers, got shape {s.shape} ({s.dtype})")
+        s = s.astype(np.int64) + int(step_offset)
+    return t, s
+
+
+def _quat_xyzw(q_wxyz: Array) -> Array:
+    norm = np.linalg.norm(q_wxyz, axis=1, keepdims=True)
+    if np.any(norm < 1e-9):
+        raise ValueError("quaternions: zero quaternion")
+    q = q_wxyz / norm
+    return q[:, [1, 2, 3, 0]]  # Rerun stores (x, y, z, w)
+
+
+def _trail_strips(pos: Array, max_points: int) -> list[Array]:
+    """For each step k, the path 0..k (at most ``max_points`` points, last point exact)."""
+    strips = []
+    for k in range(pos.shape[0]):
+        if k + 1 <= max_points:
+            strips.append(pos[: k + 1])
+        else:
+            idx = np.unique(np.rint(np.linspace(0, k, max_points)).astype(np.int64))
+            strips.append(pos[idx])
+    return strips
+
+
+def log_static_geometry(rec: Recording | rr.RecordingStream, *, prefix: str = "",
+                        body_half_sizes: Sequence[float] = BODY_HALF_SIZES) -> None:
+    """Static parts of the 3-D scene: NED view coordinates, hull ellipsoid, body axes."""
+    rr = _rr()
+    stream = _stream(rec)
+    hs = np.asarray(body_half_sizes, dtype=np.float64)
+    if hs.shape != (3,) or not np.all(hs > 0):
+        raise ValueError(f"body_half_sizes: expected 3 positive numbers, got {body_half_sizes}")
+    stream.log(_join(prefix, WORLD), rr.ViewCoordinates.FRD, static=True, strict=True)
+    stream.log(_join(prefix, AUV_BODY),
+               rr.Ellipsoids3D(half_sizes=[hs], colors=[(235, 200, 40)], fill_mode="solid"),
+               static=True, strict=True)
+    length = 1.5 * hs[0]
+    stream.log(_join(prefix, AUV_AXES),
+               rr.Arrows3D(vectors=[[length, 0, 0], [0, 0.5 * length, 0], [0, 0, 0.5 * length]],
+                           colors=[(230, 60, 60), (60, 200, 60), (60, 100, 240)],
+                           labels=["x fwd", "y stbd", "z down"]),
+               static=True, strict=True)
+
+
+def log_states(
+    rec: Recording | rr.RecordingStream,
+    times: npt.ArrayLike | None,
+    states: npt.ArrayLike,
+    *,
+    root: str = STATE,
+    steps: npt.ArrayLike | None = None,
+    step_offset: int = 0,
+    prefix: str = "",
+    label: str = "",
+) -> None:
+    """Log a state trajectory (T, 6) as six scalar series ``<root>/v/vx`` … ``<root>/omega/r``."""
+    stream = _stream(rec)
+    x = _as_2d("states", states, None, len(STATE_NAMES))
+    t, s = _times_steps(x.shape[0], times, steps, step_offset)
+    idx = _indexes(t, s)
+    for i, name in enumerate(STATE_NAMES):
+        ent = _join(prefix, state_entity(i, root))
+        _series_style(stream, ent, f"{label}{name}", _STATE_COLORS[i])
+        _send_scalar(stream, ent, idx, x[:, i])
+
+
+def log_episode(
+    rec: Recording | rr.RecordingStream,
+    times: npt.ArrayLike | None = None,
+    states: npt.ArrayLike | None = None,
+    *,
+    actions: npt.ArrayLike | None = None,
+    tau: npt.ArrayLike | None = None,
+    rewards: npt.ArrayLike | None = None,
+    observations: npt.ArrayLike | None = None,
+    positions_ned: npt.ArrayLike | None = None,
+    quaternions: npt.ArrayLike | None = None,
+    steps: npt.ArrayLike | None = None,
+    step_offset: int = 0,
+    prefix: str = "",
+    action_names: Sequence[str] | None = None,
+    obs_names: Sequence[str] | None = None,
+    velocity_scale: float = 2.0,
+    trail_max_points: int = 500,
+) -> None:
+    """Log one episode (or trajectory) as columns: one ``send_columns`` per entity.
+
+    Point quantities have one row per time point ``t_0 … t_T`` (T+1 rows: the reset and
+    every step): ``times``, ``states``, ``observations``, ``positions_ned``, ``quaternions``.
+    Transition quantities have one row per step (T rows): ``actions[i]`` and ``tau[i]`` are
+    held over ``[t_i, t_{i+1})`` and logged at ``t_i``; ``rewards[i]`` is the reward of that
+    transition, logged at ``t_{i+1}`` (when it is received).
+
+    Args:
+        rec: A :class:`Recording` or a ``rr.RecordingStream``.
+        times: (T+1,) simulated time in seconds (``sim_time``); None logs ``step`` only.
+        states: (T+1, 6) body velocities ``(vx, vy, vz, p, q, r)`` → ``state/…``.
+        actions: (T, m) → ``action/<name>``.
+        tau: (T, 6) applied forces and moments → ``tau/force/…``, ``tau/moment/…``.
+        rewards: (T,) → ``reward``.
+        observations: (T+1, d) → ``obs/<name>``.
+        positions_ned: (T+1, 3) position in the NED frame (m) → ``world/auv`` translation and
+            ``world/trail``.
+        quaternions: (T+1, 4) attitude body→NED, scalar first ``(w, x, y, z)`` (the env's
+            convention; reordered to Rerun's ``(x, y, z, w)`` here).
+        steps: (T+1,) integer step of each point (default ``0 … T``).
+        step_offset: Added to ``steps`` (several episodes in one recording).
+        prefix: Entity prefix for the whole tree (e.g. ``"episode/3"``).
+        action_names: Names of the action components (default: the env's force names when
+            m = 6, else ``a0 …``).
+        obs_names: Names of the observation components (default ``o0 …``).
+        velocity_scale: Length in metres of the velocity arrow per m/s (and per rad/s).
+        trail_max_points: Points per trail strip (older points are thinned beyond this).
+
+    Raises:
+        ValueError: Inconsistent lengths or shapes, non-finite values (naming the argument).
+    """
+    rr = _rr()
+    stream = _stream(rec)
+    point_arrays = {"times": times, "states": states, "observations": observations,
+                    "positions_ned": positions_ned, "quaternions": quaternions}
+    n = None
+    for a in point_arrays.values():
+        if a is not None:
+            n = int(np.shape(a)[0])
+            break
+    if n is None:
+        raise ValueError("times: need at least one of times, states, observations, "
+                         "positions_ned, quaternions")
+    t, s = _times_steps(n, times, steps, step_offset)
+    idx = _indexes(t, s)
+    if n >= 2:
+        idx_from = _indexes(None if t is None else t[:-1], s[:-1])  # transitions, at t_i
+        idx_to = _indexes(None if t is None else t[1:], s[1:])  # rewards, at t_{i+1}
+    if int(trail_max_points) < 2:
+        raise ValueError(f"trail_max_points: must be >= 2, got {trail_max_points}")
+    if not (np.isfinite(velocity_scale) and velocity_scale > 0):
+        raise ValueError(f"velocity_scale: must be > 0, got {velocity_scale}")
+
+    x = None
+    if states is not None:
+        x = _as_2d("states", states, n, len(STATE_NAMES))
+        log_states(stream, t, x, steps=s, prefix=prefix)
+    if observations is not None:
+        o = _as_2d("observations", observations, n, None)
+        names = list(obs_names) if obs_names is not None else [f"o{j}" for j in range(o.shape[1])]
+        if len(names) != o.shape[1]:
+            raise ValueError(f"obs_names: expected {o.shape[1]} names, got {len(names)}")
+        for j, nm in enumerate(names):
+            ent = _join(prefix, f"{OBS}/{_check_name('obs_names', nm)}")
+            _series_style(stream, ent, nm, _PALETTE[j % len(_PALETTE)])
+            _send_scalar(stream, ent, idx, o[:, j])
+    transitions = {"actions": actions, "tau": tau, "rewards": rewards}
+    for name, a in transitions.items():
+        if a is not None and int(np.shape(a)[0]) != n - 1:
+            raise ValueError(f"{name}: expected {n - 1} rows (one per step between the "
+                             f"{n} time points), got {np.shape(a)[0]}")
+    if actions is not None and n >= 2:
+        a = _as_2d("actions", actions, n - 1, None)
+        if action_names is not None:
+            names = list(action_names)
+        elif a.shape[1] == len(INPUT_NAMES):
+            names = list(INPUT_NAMES)
+        else:
+            names = [f"a{j}" for j in range(a.shape[1])]
+        if len(names) != a.shape[1]:
+            raise ValueError(f"action_names: expected {a.shape[1]} names, got {len(names)}")
+        for j, nm in enumerate(names):
+            ent = _join(prefix, f"{ACTION}/{_check_name('action_names', nm)}")
+            _series_style(stream, ent, nm, _PALETTE[j % len(_PALETTE)])
+            _send_scalar(stream, ent, idx_from, a[:, j])
+    if tau is not None and n >= 2:
+        f = _as_2d("tau", tau, n - 1, len(INPUT_NAMES))
+        for j, nm in enumerate(INPUT_NAMES):
+            ent = _join(prefix, tau_entity(j))
+            _series_style(stream, ent, f"{nm} [{INPUT_UNITS[j]}]", _STATE_COLORS[j])
+            _send_scalar(stream, ent, idx_from, f[:, j])
+    if rewards is not None and n >= 2:
+        r = _as_1d("rewards", rewards)
+        ent = _join(prefix, REWARD)
+        _series_style(stream, ent, "reward", (230, 170, 30))
+        _send_scalar(stream, ent, idx_to, r)
+
+    if positions_ned is None and quaternions is None:
+        return
+    log_static_geometry(stream, prefix=prefix)
+    pos = (_as_2d("positions_ned", positions_ned, n, 3) if positions_ned is not None
+           else np.zeros((n, 3)))
+    cols: dict[str, Any] = {"translation": pos}
+    if quaternions is not None:
+        q = _quat_xyzw(_as_2d("quaternions", quaternions, n, 4))
+        cols["quaternion"] = q
+    stream.send_columns(_join(prefix, AUV), indexes=idx,
+                        columns=rr.Transform3D.columns(**cols), strict=True)
+    if positions_ned is not None:
+        strips = _trail_strips(pos, int(trail_max_points))
+        stream.log(_join(prefix, TRAIL), rr.LineStrips3D.from_fields(
+            colors=[(90, 200, 250)], radii=[-1.5]), static=True, strict=True)
+        stream.send_columns(_join(prefix, TRAIL), indexes=idx,
+                            columns=rr.LineStrips3D.columns(strips=strips), strict=True)
+    if x is not None:
+        stream.log(_join(prefix, AUV_VELOCITY), rr.Arrows3D.from_fields(
+            colors=[(250, 120, 30)], labels=["v"]), static=True, strict=True)
+        stream.send_columns(_join(prefix, AUV_VELOCITY), indexes=idx,
+                            columns=rr.Arrows3D.columns(vectors=velocity_scale * x[:, :3]),
+                            strict=True)
+        stream.log(_join(prefix, AUV_ANGULAR_VELOCITY), rr.Arrows3D.from_fields(
+            colors=[(200, 80, 220)], labels=["ω"]), static=True, strict=True)
+        stream.send_columns(_join(prefix, AUV_ANGULAR_VELOCITY), indexes=idx,
+                            columns=rr.Arrows3D.columns(vectors=velocity_scale * x[:, 3:]),
+                            strict=True)
+
+
+def _sigma(name: str, cov: npt.ArrayLike, n: int) -> Array:
+    """Standard deviations (T, 6) from covariances (T, 6, 6) or variances (T, 6)."""
+    c = np.asarray(cov, dtype=np.float64)
+    if c.ndim == 3 and c.shape[1:] == (6, 6):
+        var = np.diagonal(c, axis1=1, axis2=2)
+    elif c.ndim == 2 and c.shape[1] == 6:
+        var = c
+    else:
+        raise ValueError(f"{name}: expected shape (T, 6, 6) or (T, 6), got {c.shape}")
+    if var.shape[0] != n:
+        raise ValueError(f"{name}: expected {n} rows, got {var.shape[0]}")
+    if not np.all(np.isfinite(var)):
+        raise ValueError(f"{name}: values must be finite")
+    scale = np.maximum(np.max(np.abs(var), axis=0, keepdims=True), 1e-300)
+    if np.any(var < -1e-12 * scale):
+        raise ValueError(f"{name}: negative variance on the diagonal")
+    return np.sqrt(np.clip(var, 0.0, None))
+
+
+def _log_bands(stream: Any, root: str, idx: list[Any], mean: Array, sd: Array, k: float,
+               label: str, prefix: str) -> None:
+    for i in range(len(STATE_NAMES)):
+        base = _join(prefix, state_entity(i, root))
+        color = _STATE_COLORS[i]
+        parts = {"mean": (mean[:, i], f"{label} mean", 2.0),
+                 "lower": (mean[:, i] - k * sd[:, i], f"{label} −{k:g}σ", 1.0),
+                 "upper": (mean[:, i] + k * sd[:, i], f"{label} +{k:g}σ", 1.0)}
+        for part, (vals, nm, width) in parts.items():
+            ent = f"{base}/{part}"
+            c = color if part == "mean" else (*color, 140)
+            _series_style(stream, ent, nm, c, width)
+            _send_scalar(stream, ent, idx, vals)
+
+
+def log_moments(
+    rec: Recording | rr.RecordingStream,
+    times: npt.ArrayLike,
+    mean: npt.ArrayLike,
+    cov: npt.ArrayLike,
+    *,
+    root: str = PREDICT,
+    k: float = 3.0,
+    label: str | None = None,
+    steps: npt.ArrayLike | None = None,
+    prefix: str = "",
+) -> None:
+    """Log mean ± kσ per state: ``<root>/<v|omega>/<s>/{mean,lower,upper}``.
+
+    For the moment predictor (eq. 5; ``root="predict"``) and Monte Carlo statistics
+    (``root="mc"``).
+
+    Args:
+        times: (T,) seconds.
+        mean: (T, 6) mean state.
+        cov: (T, 6, 6) covariances (or (T, 6) variances).
+        root: ``"predict"``, ``"mc"`` or another root of the entity tree.
+        k: Band half-width in standard deviations.
+        label: Prefix of the series names in the legend (default: ``root``).
+    """
+    stream = _stream(rec)
+    t = _as_1d("times", times)
+    m = _as_2d("mean", mean, t.shape[0], 6)
+    sd = _sigma("cov", cov, t.shape[0])
+    if not (np.isfinite(k) and k > 0):
+        raise ValueError(f"k: must be > 0, got {k}")
+    _, s = _times_steps(t.shape[0], t, steps, 0)
+    _log_bands(stream, root, _indexes(t, s), m, sd, float(k),
+               root if label is None else label, prefix)
+
+
+def log_sample_paths(
+    rec: Recording | rr.RecordingStream,
+    times: npt.ArrayLike,
+    paths: npt.ArrayLike,
+    *,
+    root: str = MC_PATHS,
+    max_paths: int = 5,
+    steps: npt.ArrayLike | None = None,
+    prefix: str = "",
+) -> int:
+    """Log the first ``max_paths`` sample paths (P, T, 6) as ``<root>/<v|omega>/<s>/<i>``.
+
+    Returns:
+        The number of paths logged.
+    """
+    stream = _stream(rec)
+    t = _as_1d("times", times)
+    p = np.asarray(paths, dtype=np.float64)
+    if p.ndim != 3 or p.shape[1:] != (t.shape[0], 6):
+        raise ValueError(f"paths: expected shape (P, {t.shape[0]}, 6), got {p.shape}")
+    if int(max_paths) < 0:
+        raise ValueError(f"max_paths: must be >= 0, got {max_paths}")
+    p = p[: int(max_paths)]
+    if not np.all(np.isfinite(p)):
+        raise ValueError("paths: values must be finite")
+    _, s = _times_steps(t.shape[0], t, steps, 0)
+    idx = _indexes(t, s)
+    for j in range(p.shape[0]):
+        for i, name in enumerate(STATE_NAMES):
+            ent = _join(prefix, f"{state_entity(i, root)}/{j}")
+            _series_style(stream, ent, f"path {j} {name}", (*_STATE_COLORS[i], 90), 0.75)
+            _send_scalar(stream, ent, idx, p[j, :, i])
+    return int(p.shape[0])
+
+
+def _log_with_bounds(stream: Any, base: str, name: str, times: Array, values: Array,
+                     bounds: tuple[float, float] | None, points: bool, color: Sequence[int],
+                     ) -> None:
+    _, s = _times_steps(times.shape[0], times, None, 0)
+    idx = _indexes(times, s)
+    _series_style(stream, f"{base}/value", name, color, 1.5, points=points)
+    _send_scalar(stream, f"{base}/value", idx, values)
+    if bounds is not None:
+        lo, hi = (float(b) for b in bounds)
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+            raise ValueError(f"bounds: expected finite (lower, upper), got {bounds}")
+        for part, val in (("lower", lo), ("upper", hi)):
+            _series_style(stream, f"{base}/{part}", f"{name} 95% {part}", (120, 120, 120), 1.0)
+            _send_scalar(stream, f"{base}/{part}", idx, np.full(times.shape[0], val))
+
+
+def log_estimate(
+    rec: Recording | rr.RecordingStream,
+    name: str,
+    times: npt.ArrayLike,
+    mean: npt.ArrayLike,
+    cov: npt.ArrayLike,
+    *,
+    k: float = 3.0,
+    nees: npt.ArrayLike | None = None,
+    nees_bounds: tuple[float, float] | None = None,
+    nis: npt.ArrayLike | None = None,
+    nis_times: npt.ArrayLike | None = None,
+    nis_bounds: tuple[float, float] | None = None,
+    prefix: str = "",
+) -> None:
+    """Log an estimator's mean ± kσ per state, and optionally its NEES and NIS (SPEC §6).
+
+    Entities: ``estimate/<name>/<v|omega>/<s>/{mean,lower,upper}``,
+    ``nees/<name>/{value,lower,upper}``, ``nis/<name>/{value,lower,upper}`` (NIS as points,
+    at the update times). Log the truth with :func:`log_states` (``state/…``) so the
+    estimation panels show it beside every estimator.
+
+    Args:
+        name: Estimator name (letters, digits, ``_-.``), e.g. ``"ekf"``, ``"ukf"``.
+        times: (T,) seconds.
+        mean: (T, 6) estimated state.
+        cov: (T, 6, 6) estimated covariance (or (T, 6) variances).
+        k: Band half-width in standard deviations.
+        nees: (T,) NEES (or ANEES over Monte Carlo runs) at ``times``.
+        nees_bounds: Two-sided 95% bounds, e.g. ``chi2.ppf([0.025, 0.975], n*N) / N``.
+        nis: (U,) NIS at the update times ``nis_times``.
+        nis_times: (U,) seconds.
+        nis_bounds: Two-sided 95% bounds of the NIS.
+    """
+    stream = _stream(rec)
+    root = estimate_root(name)
+    log_moments(stream, times, mean, cov, root=root, k=k, label=name, prefix=prefix)
+    t = _as_1d("times", times)
+    color = _PALETTE[sum(map(ord, name)) % len(_PALETTE)]
+    if nees is not None:
+        v = _as_1d("nees", nees)
+        if v.shape != t.shape:
+            raise ValueError(f"nees: expected {t.shape[0]} values, got {v.shape[0]}")
+        _log_with_bounds(stream, _join(prefix, f"{NEES}/{name}"), f"{name} NEES", t, v,
+                         nees_bounds, False, color)
+    if nis is not None:
+        if nis_times is None:
+            raise ValueError("nis_times: required with nis")
+        tn = _as_1d("nis_times", nis_times)
+        v = _as_1d("nis", nis)
+        if v.shape != tn.shape:
+            raise ValueError(f"nis: expected {tn.shape[0]} values (one per nis_times), "
+                             f"got {v.shape[0]}")
+        _log_with_bounds(stream, _join(prefix, f"{NIS}/{name}"), f"{name} NIS", tn, v,
+                         nis_bounds, True, color)
+
+
+def log_scalars(
+    rec: Recording | rr.RecordingStream,
+    entity: str,
+    index: npt.ArrayLike,
+    values: npt.ArrayLike,
+    *,
+    timeline: str = TIMELINE_STEP,
+    name: str | None = None,
+    color: Sequence[int] | None = None,
+    points: bool = False,
+) -> None:
+    """Log one scalar series in one ``send_columns`` call, e.g. a learning curve.
+
+    Args:
+        entity: Entity path, e.g. ``"train/episode_return"`` (see :data:`TRAIN`).
+        index: (N,) positions on ``timeline``: integers for a sequence timeline (``"step"``,
+            or e.g. ``"timestep"`` for environment steps in training), seconds for
+            ``"sim_time"``.
+        values: (N,) values.
+        timeline: Timeline name; ``"sim_time"`` is a duration, any other a sequence.
+        name: Legend name (default: last part of ``entity``).
+        color: RGB(A) colour of the series.
+        points: Draw points (``SeriesPoints``) instead of a line.
+    """
+    rr = _rr()
+    stream = _stream(rec)
+    v = _as_1d("values", values)
+    if timeline == TIMELINE_TIME:
+        t = _as_1d("index", index)
+        idx = [rr.TimeColumn(TIMELINE_TIME, duration=_ns(t))]
+    else:
+        i = np.asarray(index)
+        if i.ndim != 1 or not np.issubdtype(i.dtype, np.integer):
+            raise ValueError(f"index: expected 1-D integers for sequence timeline {timeline!r}")
+        t = i
+        idx = [rr.TimeColumn(_check_name("timeline", timeline), sequence=i.astype(np.int64))]
+    if t.shape != v.shape:
+        raise ValueError(f"values: expected {t.shape[0]} values (one per index), got {v.shape[0]}")
+    entity = entity.strip("/")
+    if not entity:
+        raise ValueError("entity: must be a non-empty entity path")
+    _series_style(stream, entity, name or entity.rsplit("/", 1)[-1], color, points=points)
+    _send_scalar(stream, entity, idx, v)
+
+
+# ---------------------------------------------------------------------------------------
+# Per-step buffer (what an env appends to; no Rerun calls per step)
+# ---------------------------------------------------------------------------------------
+class EpisodeBuffer:
+    """Preallocated numpy storage for one episode, flushed as columns at its end.
+
+    Per step it only copies a few numbers into arrays (no Rerun import, no Rerun call);
+    arrays are allocated when a key is first seen and grow by doubling.
+
+    Point keys (one row at :meth:`start` and one per :meth:`step`): ``time``, ``state``,
+    ``obs``, ``position_ned``, ``quaternion`` (w, x, y, z). Transition keys (one row per
+    :meth:`step`): ``action``, ``reward``, ``tau``. A key given once must be given every time.
+
+    Example (inside an env with ``render_mode="rerun"``)::
+
+        self._rr_buffer = EpisodeBuffer()            # only when logging is on
+        # reset:
+        self._rr_buffer.start(time=0.0, state=x, position_ned=p, quaternion=q)
+        # step:
+        self._rr_buffer.step(action=a, reward=r, tau=tau, time=t, state=x, ...)
+        # episode end:
+        with Recording(path, blueprint="episode") as rec:
+            self._rr_buffer.log(rec)
+    """
+
+    POINT_KEYS = ("time", "state", "obs", "position_ned", "quaternion")
+    TRANSITION_KEYS = ("action", "reward", "tau")
+
+    def __init__(self, capacity: int = 512) -> None:
+        if int(capacity) < 1:
+            raise ValueError(f"capacity: must be >= 1, got {capacity}")
+        self._capacity = int(capacity)
+        self._data: dict[str, Array] = {}
+        self._n_points = 0
+        self._n_steps = 0
+
+    @property
+    def n_points(self) -> int:
+        """Number of time points (reset + steps)."""
+        return self._n_points
+
+    def __len__(self) -> int:
+        """Number of steps (transitions) recorded."""
+        return self._n_steps
+
+    def clear(self) -> None:
+        """Forget the episode."""
+        self._data = {}
+        self._n_points = 0
+        self._n_steps = 0
+
+    def _put(self, key: str, row: int, value: Any) -> None:
+        arr = self._data.get(key)
+        if arr is None:
+            if row != 0:
+                raise ValueError(f"{key}: given at row {row} but not from the start of the episode")
+            shape = np.shape(value)
+            arr = np.empty((self._capacity, *shape), dtype=np.float64)
+            self._data[key] = arr
+        elif row >= arr.shape[0]:
+            new = np.empty((2 * arr.shape[0], *arr.shape[1:]), dtype=np.float64)
+            new[: arr.shape[0]] = arr
+            self._data[key] = arr = new
+        arr[row] = value
+
+    def _check_complete(self, keys: Iterable[str], given: Mapping[str, Any], row: int) -> None:
+        if row == 0:
+            return
+        for key in keys:
+            if key in self._data and given.get(key) is None:
+                raise ValueError(f"{key}: missing at row {row} (given earlier in the episode)")
+
+    def start(self, **points: Any) -> None:
+        """Begin an episode with the reset point (``time=``, ``state=``, ``obs=``, …)."""
+        unknown = set(points) - set(self.POINT_KEYS)
+        if unknown:
+            raise ValueError(f"{sorted(unknown)[0]}: not a point key {self.POINT_KEYS}")
+        self._n_points = 0
+        self._n_steps = 0
+        self._data = {}  # a new episode may log another set of keys
+        for key, value in points.items():
+            if value is not None:
+                self._put(key, 0, value)
+        self._n_points = 1
+
+    def step(self, *, action: Any = None, reward: Any = None, tau: Any = None,
+             **points: Any) -> None:
+        """Record one transition and the point it leads to."""
+        if self._n_points == 0:
+            raise ValueError("step: call start() first (the reset point)")
+        unknown = set(points) - set(self.POINT_KEYS)
+        if unknown:
+            raise ValueError(f"{sorted(unknown)[0]}: not a point key {self.POINT_KEYS}")
+        trans = {"action": action, "reward": reward, "tau": tau}
+        self._check_complete(self.TRANSITION_KEYS, trans, self._n_steps)
+        self._check_complete(self.POINT_KEYS, points, self._n_points)
+        for key, value in trans.items():
+            if value is not None:
+                self._put(key, self._n_steps, value)
+        for key, value in points.items():
+            if value is not None:
+                self._put(key, self._n_points, value)
+        self._n_steps += 1
+        self._n_points += 1
+
+    def arrays(self) -> dict[str, Array]:
+        """Copies of the recorded arrays, trimmed to the episode (point keys: T+1 rows)."""
+        out = {}
+        for key, arr in self._data.items():
+            n = self._n_points if key in self.POINT_KEYS else self._n_steps
+            out[key] = arr[:n].copy()
+        return out
+
+    def log(self, rec: Recording | rr.RecordingStream, **kwargs: Any) -> None:
+        """Send the episode to ``rec`` with :func:`log_episode` (``kwargs`` pass through)."""
+        a = self.arrays()
+        obs = a.get("obs")
+        if obs is not None:
+            obs = obs.reshape(obs.shape[0], -1)
+        act = a.get("action")
+        if act is not None:
+            act = act.reshape(act.shape[0], -1)
+        log_episode(rec, a.get("time"), a.get("state"), actions=act, tau=a.get("tau"),
+                    rewards=a.get("reward"), observations=obs,
+                    positions_ned=a.get("position_ned"), quaternions=a.get("quaternion"),
+                    **kwargs)
+
+
+def write_episode(path: str | os.PathLike[str], buffer: EpisodeBuffer, *,
+                  recording_name: str | None = None,
+                  blueprint: rrb.Blueprint | BlueprintKind | None = "episode",
+                  **kwargs: Any) -> Path:
+    """Write ``buffer`` to its own ``.rrd`` at ``path`` (atomically); returns the path."""
+    with Recording(path, recording_name=recording_name, blueprint=blueprint) as rec:
+        buffer.log(rec, **kwargs)
+    return Path(path)
+
+
+# ---------------------------------------------------------------------------------------
+# The rerun CLI, verification, recovery of killed recordings
+# ---------------------------------------------------------------------------------------
+def rerun_executable() -> Path:
+    """The ``rerun`` binary that ships with the installed rerun-sdk (``RERUN_CLI_PATH`` wins)."""
+    env = os.environ.get("RERUN_CLI_PATH")
+    if env:
+        return Path(env)
+    import importlib.util
+
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is None or spec.origin is None:
+        raise RuntimeError(
+            f"the rerun CLI is not installed (pip install rerun-sdk=={RERUN_VERSION})")
+    exe = Path(spec.origin).parent / ("rerun.exe" if sys.platform.startswith("win") else "rerun")
+    if not exe.exists():
+        raise RuntimeError(f"the rerun CLI binary is missing at {exe}")
+    return exe
+
+
+def _run_cli(args: Sequence[str], timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, RERUN_ANALYTICS="false")
+    return subprocess.run([str(rerun_executable()), *args], capture_output=True, text=True,
+                          timeout=timeout, env=env, check=False)
+
+
+def verify(path: str | os.PathLike[str], *, check_footers: bool = True) -> tuple[bool, str]:
+    """Run ``rerun rrd verify`` on ``path``. Returns ``(ok, output)``.
+
+    ``check_footers=False`` accepts a file without the footer that :meth:`Recording.close`
+    writes (a ``.partial`` left by a killed writer, before :func:`recover`).
+    """
+    args = ["rrd", "verify", str(path)]
+    if not check_footers:
+        args[2:2] = ["--check-footers", "false"]
+    res = _run_cli(args)
+    return res.returncode == 0, (res.stdout + res.stderr).strip()
+
+
+_RRD_MAGIC = b"RRF2"
+_RRD_STREAM_HEADER = 12  # magic (4) + version (4) + encoding options (4)
+_RRD_FRAME_HEADER = 16  # message kind (u64 LE) + payload length (u64 LE)
+_RRD_END = 0
+
+
+def whole_frames_length(path: str | os.PathLike[str]) -> tuple[int, bool]:
+    """Length of the longest prefix of ``path`` made of whole messages, and whether it ends.
+
+    An ``.rrd`` stream (0.41) is a 12-byte header (``RRF2``, version, options) followed by
+    messages, each a 16-byte header (kind, payload length; little-endian u64) and its
+    payload; a finished file ends with an ``End`` message (kind 0) and a footer. A writer
+    killed mid-message leaves a torn last message, which Rerun's reader rejects as a whole.
+
+    Returns:
+        ``(n_bytes, finished)``: ``finished`` is True when the ``End`` message was reached.
+
+    Raises:
+        ValueError: ``path`` is not an RRD stream.
+    """
+    data = Path(path).read_bytes()
+    if len(data) < _RRD_STREAM_HEADER or data[:4] != _RRD_MAGIC:
+        raise ValueError(f"path: {path} is not a Rerun .rrd stream (no {_RRD_MAGIC!r} header)")
+    off = _RRD_STREAM_HEADER
+    while off + _RRD_FRAME_HEADER <= len(data):
+        kind, length = struct.unpack_from("<QQ", data, off)
+        end = off + _RRD_FRAME_HEADER + length
+        if end > len(data):
+            break
+        if kind == _RRD_END:
+            return len(data), True
+        off = end
+    return off, False
+
+
+def recover(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None) -> Path:
+    """Turn what a killed writer left (``<name>.rrd.partial``) into a clean, verified ``.rrd``.
+
+    Keeps the longest prefix of whole messages (everything flushed before the kill), then
+    lets ``rerun rrd optimize`` rewrite it with a footer. The result passes
+    ``rerun rrd verify``. A finished file is copied the same way.
+
+    Args:
+        path: The partial (or any) recording.
+        out: Destination (default: ``<name>.recovered.rrd`` beside ``path``).
+
+    Returns:
+        The path of the recovered recording.
+    """
+    src = Path(path)
+    if not src.is_file():
+        raise ValueError(f"path: no such file: {src}")
+    if out is None:
+        stem = src.name.removesuffix(PARTIAL_SUFFIX).removesuffix(".rrd")
+        out = src.with_name(f"{stem}.recovered.rrd")
+    dst = Path(out)
+    n, _ = whole_frames_length(src)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(suffix=".rrd", dir=dst.parent)
+    tmp_out = dst.with_name(dst.name + PARTIAL_SUFFIX)
+    try:
+        with os.fdopen(fd, "wb") as f, src.open("rb") as g:
+            f.write(g.read(n))
+        res = _run_cli(["rrd", "optimize", tmp_name, "-o", str(tmp_out)])
+        if res.returncode != 0:
+            raise RuntimeError(f"rerun rrd optimize failed on the prefix of {src}: "
+                               f"{(res.stdout + res.stderr).strip()[-500:]}")
+        os.replace(tmp_out, dst)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp_name)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp_out)
+    return dst
+
+
+# ---------------------------------------------------------------------------------------
+# Reading back (Rerun's own reader: rerun.chunk.RrdReader)
+# ---------------------------------------------------------------------------------------
+def _load_store(path: Path, store: str) -> list[Any]:
+    rr = _rr()
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*no footer.*")
+        reader = rr.chunk.RrdReader(path)
+        entries = reader.recordings() if store == "recording" else reader.blueprints()
+        if not entries:
+            return []
+        return list(reader.stream(store=entries[0]).collect().stream())
+
+
+def _rows(col: Any) -> list[Any]:
+    return col.to_pylist()
+
+
+class RecordingReader:
+    """Read a recording back through Rerun's reading API (``rerun.chunk.RrdReader``).
+
+    A file whose last message is torn (a writer killed mid-write) is read up to its last
+    whole message when ``salvage`` is True (:attr:`salvaged` says so).
+
+    Args:
+        path: A ``.rrd`` (or ``.rrd.partial``) file.
+        salvage: Read the whole-message prefix of a torn file instead of failing.
+
+    Attributes:
+        application_id, recording_id: Of the (first) recording store.
+        salvaged: Whether the file had to be cut to its whole messages.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, salvage: bool = True) -> None:
+        rr = _rr()
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise ValueError(f"path: no such file: {self.path}")
+        self.salvaged = False
+        source = self.path
+        tmp: str | None = None
+        try:
+            try:
+                self._chunks = _load_store(source, "recording")
+            except RuntimeError:
+                if not salvage:
+                    raise
+                n, _ = whole_frames_length(self.path)
+                fd, tmp = tempfile.mkstemp(suffix=".rrd")
+                with os.fdopen(fd, "wb") as f, self.path.open("rb") as g:
+                    f.write(g.read(n))
+                source = Path(tmp)
+                self._chunks = _load_store(source, "recording")
+                self.salvaged = True
+            self._blueprint_chunks = _load_store(source, "blueprint")
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message=".*no footer.*")
+                recs = rr.chunk.RrdReader(source).recordings()
+        finally:
+            if tmp is not None:
+                os.unlink(tmp)
+        self.application_id = recs[0].application_id if recs else None
+        self.recording_id = recs[0].recording_id if recs else None
+        self._by_entity: dict[str, list[Any]] = {}
+        for ch in self._chunks:
+            self._by_entity.setdefault(ch.entity_path.lstrip("/"), []).append(ch)
+
+    def entity_paths(self) -> set[str]:
+        """Entities holding data (no leading ``/``; Rerun's ``__properties`` left out)."""
+        return {e for e in self._by_entity if not e.startswith("__")}
+
+    def _temporal(self, entity: str, component: str, timeline: str) -> tuple[np.ndarray, list]:
+        chunks = self._by_entity.get(entity.strip("/"))
+        if not chunks:
+            raise KeyError(f"entity {entity!r} is not in {self.path}")
+        idx: list[Any] = []
+        vals: list[Any] = []
+        for ch in chunks:
+            if ch.is_static:
+                continue
+            rb = ch.to_record_batch()
+            names = rb.schema.names
+            if component not in names or timeline not in names:
+                continue
+            col = rb.column(timeline)
+            if str(col.type).startswith("duration"):
+                t = np.asarray(col.cast("int64").to_numpy(zero_copy_only=False)) * 1e-9
+            else:
+                t = np.asarray(col.to_numpy(zero_copy_only=False))
+            rows = _rows(rb.column(component))
+            keep = [j for j, r in enumerate(rows) if r is not None]
+            idx.extend(t[keep].tolist())
+            vals.extend(rows[j] for j in keep)
+        if not idx:
+            raise KeyError(f"entity {entity!r} has no {component!r} on timeline {timeline!r}")
+        order = np.argsort(np.asarray(idx), kind="stable")
+        return np.asarray(idx)[order], [vals[j] for j in order]
+
+    def component(self, entity: str, component: str, timeline: str = TIMELINE_STEP,
+                  ) -> tuple[np.ndarray, list[Any]]:
+        """Rows of ``component`` (e.g. ``"Transform3D:translation"``) of ``entity``.
+
+        Returns:
+            ``(index, rows)``, sorted by index: seconds for ``sim_time``, integers for a
+            sequence timeline; each row is the list of instances logged at that time.
+        """
+        return self._temporal(entity, component, timeline)
+
+    def scalars(self, entity: str, timeline: str = TIMELINE_STEP) -> tuple[np.ndarray, Array]:
+        """The scalar series of ``entity``: ``(index, values)``, values (N,) or (N, k)."""
+        t, rows = self._temporal(entity, "Scalars:scalars", timeline)
+        v = np.asarray(rows, dtype=np.float64)
+        return t, (v[:, 0] if v.ndim == 2 and v.shape[1] == 1 else v)
+
+    def static(self, entity: str, component: str) -> list[Any]:
+        """The static value of ``component`` of ``entity`` (last one logged)."""
+        for ch in reversed(self._by_entity.get(entity.strip("/"), [])):
+            if ch.is_static:
+                rb = ch.to_record_batch()
+                if component in rb.schema.names:
+                    return _rows(rb.column(component))[-1]
+        raise KeyError(f"entity {entity!r} has no static {component!r}")
+
+    def num_rows(self, entity: str, timeline: str = TIMELINE_STEP) -> int:
+        """Number of temporal rows of ``entity`` on ``timeline``."""
+        n = 0
+        for ch in self._by_entity.get(entity.strip("/"), []):
+            if not ch.is_static and timeline in ch.timeline_names:
+                n += ch.num_rows
+        return n
+
+    @property
+    def recording_name(self) -> str | None:
+        """The recording's name (``RecordingInfo:name``), if it was given."""
+        try:
+            name = self.static("__properties", "RecordingInfo:name")
+        except KeyError:
+            return None
+        return name[0] if isinstance(name, list) else name
+
+    def views(self) -> list[dict[str, Any]]:
+        """The blueprint's views: ``{"kind", "name", "origin", "contents"}`` each."""
+        views: dict[str, dict[str, Any]] = {}
+        for ch in self._blueprint_chunks:
+            path = ch.entity_path.lstrip("/")
+            if not path.startswith("view/"):
+                continue
+            parts = path.split("/")
+            rb = ch.to_record_batch()
+            view = views.setdefault(parts[1], {"kind": None, "name": None, "origin": None,
+                                               "contents": []})
+            cols = rb.schema.names
+            if "ViewBlueprint:class_identifier" in cols:
+                view["kind"] = _rows(rb.column("ViewBlueprint:class_identifier"))[-1][0]
+            if "ViewBlueprint:display_name" in cols:
+                view["name"] = _rows(rb.column("ViewBlueprint:display_name"))[-1][0]
+            if "ViewBlueprint:space_origin" in cols:
+                view["origin"] = _rows(rb.column("ViewBlueprint:space_origin"))[-1][0]
+            if len(parts) == 3 and parts[2] == "ViewContents" and "ViewContents:query" in cols:
+                view["contents"] = list(_rows(rb.column("ViewContents:query"))[-1])
+        return list(views.values())
+
+
+def read_scalars(path: str | os.PathLike[str], entity: str,
+                 timeline: str = TIMELINE_STEP) -> tuple[np.ndarray, Array]:
+    """``(index, values)`` of the scalar series ``entity`` in the recording at ``path``."""
+    return RecordingReader(path).scalars(entity, timeline)
