@@ -4,13 +4,37 @@ Reference steps in plain numpy (this file's first part): one step of size ``dt``
 batch of states ``x`` of shape (N, 6), with ``tau`` broadcastable to (N, 6) and ``g`` the
 diagonal of b (broadcastable to (N, 6), from :meth:`auv_gym.noise.NoiseModel.diag`),
 held constant over the step.
+
+Drivers (second part):
+
+- :func:`simulate`: Monte Carlo mean and unbiased covariance at output times over
+  ``n_paths`` paths, streamed chunk by chunk (no path is ever stored), with the fused
+  numba kernel (``backend="numba"``, both cores, random numbers drawn in the kernel) or
+  the reference numpy steps (``backend="numpy"``).
+- :func:`sample_paths`: the same paths (same random stream as :func:`simulate` for the
+  same seed, backend and ``n_paths``), returned at the output times, for figures.
+- :func:`propagate`: advance a given batch of states over a duration with numpy and a
+  caller's Generator (particle filters, environments).
+
+Time grid: from one output time to the next the driver takes ``dt`` steps and one last
+shorter step that lands on the output time exactly; an output time equal to the previous
+one takes no step. Both schemes hold tau (hence b) constant over a step, which is exact
+here because tau is constant.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import math
+import numbers
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
 
-from auv_gym.dynamics import Array, VehicleParams, drift
+import numpy as np
+import numpy.typing as npt
+
+from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift
+from auv_gym.noise import NoiseModel
 
 
 def em_step(
@@ -58,3 +82,419 @@ def brownian_increments(
     zeta = rng.standard_normal(shape)
     sq = np.sqrt(dt)
     return sq * xi, 0.5 * dt * sq * (xi + zeta / np.sqrt(3.0))
+
+
+# --------------------------------------------------------------------------------------
+# Drivers
+# --------------------------------------------------------------------------------------
+
+SCHEMES = ("em", "sra")
+BACKENDS = ("numba", "numpy")
+#: Paths per chunk of the numba kernel; each chunk has its own generator, so results
+#: depend on (seed, n_paths), never on threads. Changing it changes the random stream.
+NUMBA_CHUNK = 128
+#: Paths per chunk of the numpy backend (one vectorized step covers a whole chunk).
+NUMPY_CHUNK = 8192
+#: Per-call budget for the numba kernel's per-chunk statistics (bytes).
+_BLOCK_BYTES = 64 * 2**20
+#: Relative tolerance under which an interval counts as a whole number of steps.
+_GRID_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Monte Carlo statistics at the output times.
+
+    Attributes:
+        times: output times (T,), s.
+        mean: empirical mean over the paths (T, 6).
+        cov: unbiased empirical covariance over the paths (divisor n_paths - 1), (T, 6, 6).
+        paths: number of paths.
+        dt: the integration step.
+        scheme: ``"em"`` or ``"sra"``.
+        backend: ``"numba"`` or ``"numpy"``.
+        seed: the entropy the random stream was drawn from (pass it back as ``seed`` to
+            reproduce the result exactly; with ``seed=None`` it is fresh entropy).
+    """
+
+    times: Array
+    mean: Array
+    cov: Array
+    paths: int
+    dt: float
+    scheme: str
+    backend: str
+    seed: int
+
+
+def _check_int(name: str, value: object, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    v = int(value)  # type: ignore[call-overload]
+    if v < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {v}")
+    return v
+
+
+def _check_dt(dt: object) -> float:
+    if isinstance(dt, bool) or not isinstance(dt, numbers.Real):
+        raise ValueError(f"dt must be a number, got {dt!r}")
+    v = float(dt)
+    if not (math.isfinite(v) and v > 0.0):
+        raise ValueError(f"dt must be finite and > 0, got {v}")
+    return v
+
+
+def _check_times(times: npt.ArrayLike) -> Array:
+    try:
+        t = np.asarray(times, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"times must be a sequence of numbers, got {times!r}") from None
+    if t.ndim == 0:
+        t = t.reshape(1)
+    if t.ndim != 1 or t.size == 0:
+        raise ValueError(f"times must be a non-empty 1-D sequence, got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"times must be finite, got {t.tolist()}")
+    if np.any(t < 0):
+        raise ValueError(f"times must be >= 0, got min {t.min()}")
+    if np.any(np.diff(t) < 0):
+        raise ValueError("times must be sorted in non-decreasing order")
+    return t
+
+
+def _check_vec6(name: str, value: npt.ArrayLike) -> Array:
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 6 numbers, got {value!r}") from None
+    if v.shape != (STATE_DIM,):
+        raise ValueError(f"{name} must have shape (6,), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be finite, got {v.tolist()}")
+    return v
+
+
+def _check_x0(x0: npt.ArrayLike, n_paths: int) -> Array:
+    try:
+        x = np.asarray(x0, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"x0 must be an array of numbers, got {x0!r}") from None
+    if x.shape == (STATE_DIM,):
+        x = x.reshape(1, STATE_DIM)
+    elif x.shape != (n_paths, STATE_DIM):
+        raise ValueError(f"x0 must have shape (6,) or (n_paths, 6) = ({n_paths}, 6), "
+                         f"got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("x0 must be finite")
+    return np.ascontiguousarray(x)
+
+
+def _check_choice(name: str, value: object, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+    return str(value)
+
+
+def _entropy(seed: object) -> int:
+    if seed is None:
+        return int(np.random.SeedSequence().entropy)  # type: ignore[arg-type]
+    return _check_int("seed", seed, 0)
+
+
+def _noise_diag(noise: NoiseModel, tau: Array, params: VehicleParams) -> Array:
+    if not hasattr(noise, "diag"):
+        raise ValueError(f"noise must be an auv_gym.noise model, got {noise!r}")
+    g = np.asarray(noise.diag(tau, params), dtype=np.float64)
+    if g.shape != (STATE_DIM,) or not np.all(np.isfinite(g)) or np.any(g < 0):
+        raise ValueError(f"noise.diag(tau, params) must be 6 finite numbers >= 0, got {g}")
+    return g
+
+
+def step_schedule(times: Array, dt: float) -> tuple[npt.NDArray[np.int64], Array]:
+    """Steps from one output time to the next (starting at t = 0).
+
+    Returns:
+        (nsteps, hlast): interval k (from times[k-1], or 0, to times[k]) is nsteps[k]
+        steps, nsteps[k] - 1 of ``dt`` and a last one of hlast[k] in (0, dt] that lands
+        on times[k]; an interval of length 0 has nsteps[k] = 0.
+    """
+    starts = np.concatenate([[0.0], times[:-1]])
+    lengths = times - starts
+    nsteps = np.ceil(lengths / dt - _GRID_TOL).astype(np.int64)
+    nsteps = np.maximum(nsteps, 0)
+    hlast = np.where(nsteps > 0, lengths - (nsteps - 1) * dt, 0.0)
+    return nsteps, hlast
+
+
+@dataclass(frozen=True)
+class _Problem:
+    x0: Array  # (1, 6) or (n, 6)
+    tau: Array
+    g: Array
+    times: Array
+    nsteps: npt.NDArray[np.int64]
+    hlast: Array
+    n_paths: int
+    dt: float
+    scheme: str
+    backend: str
+    entropy: int
+    params: VehicleParams
+
+
+def _problem(params: VehicleParams, noise: NoiseModel, x0: npt.ArrayLike, tau: npt.ArrayLike,
+             times: npt.ArrayLike, n_paths: object, dt: object, scheme: object, seed: object,
+             backend: object, min_paths: int) -> _Problem:
+    if not isinstance(params, VehicleParams):
+        raise ValueError(f"params must be a VehicleParams, got {params!r}")
+    n = _check_int("n_paths", n_paths, min_paths)
+    step = _check_dt(dt)
+    sch = _check_choice("scheme", scheme, SCHEMES)
+    be = _check_choice("backend", backend, BACKENDS)
+    t = _check_times(times)
+    tau_arr = _check_vec6("tau", tau)
+    x = _check_x0(x0, n)
+    g = _noise_diag(noise, tau_arr, params)
+    nsteps, hlast = step_schedule(t, step)
+    return _Problem(x, tau_arr, g, t, nsteps, hlast, n, step, sch, be, _entropy(seed), params)
+
+
+def _progress_bar(enabled: bool, total: int, desc: str):  # type: ignore[no-untyped-def]
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="path", file=sys.stderr, leave=False)
+
+
+def _run_numba(pb: _Problem, record: bool, progress: bool) -> tuple[Array, Array, Array]:
+    """Fused kernel over blocks of chunks; returns (mean, m2, out)."""
+    from auv_gym import _kernels
+
+    T = pb.times.size
+    n_chunks = -(-pb.n_paths // NUMBA_CHUNK)
+    per_chunk = T * (6 + 6 + 36) * 8
+    block = max(1, min(n_chunks, _BLOCK_BYTES // per_chunk))
+    if progress:
+        import numba
+
+        block = min(block, max(8 * numba.get_num_threads(), -(-n_chunks // 100)))
+    u = np.ascontiguousarray(pb.tau * pb.params.input_scale)
+    c = np.ascontiguousarray(pb.params.inertia_terms)
+    g = np.ascontiguousarray(pb.g)
+    out = np.zeros((T, pb.n_paths, STATE_DIM) if record else (0, 0, STATE_DIM))
+    count = np.zeros(1, dtype=np.int64)
+    mean = np.zeros((T, STATE_DIM))
+    m2 = np.zeros((T, STATE_DIM, STATE_DIM))
+    scheme = _kernels.EM if pb.scheme == "em" else _kernels.SRA
+    bar = _progress_bar(progress, pb.n_paths, f"simulate ({pb.scheme}, numba)")
+    try:
+        for c0 in range(0, n_chunks, block):
+            c1 = min(c0 + block, n_chunks)
+            seeds = np.array(
+                [np.random.SeedSequence(pb.entropy, spawn_key=(ci,)).generate_state(
+                    4, np.uint64) for ci in range(c0, c1)],
+                dtype=np.uint64,
+            )
+            _kernels.run_chunks(pb.x0, u, c, g, pb.nsteps, pb.hlast, pb.dt, scheme, seeds,
+                                c0, NUMBA_CHUNK, pb.n_paths, record, out, count, mean, m2)
+            if bar is not None:
+                bar.update(min(c1 * NUMBA_CHUNK, pb.n_paths) - min(c0 * NUMBA_CHUNK,
+                                                                    pb.n_paths))
+    finally:
+        if bar is not None:
+            bar.close()
+    return mean, m2, out
+
+
+def _run_numpy(pb: _Problem, record: bool, progress: bool) -> tuple[Array, Array, Array]:
+    """Reference steps (em_step / sra1_step) vectorized over chunks; (mean, m2, out)."""
+    T = pb.times.size
+    out = np.zeros((T, pb.n_paths, STATE_DIM) if record else (0, 0, STATE_DIM))
+    mean = np.zeros((T, STATE_DIM))
+    m2 = np.zeros((T, STATE_DIM, STATE_DIM))
+    na = 0
+    bar = _progress_bar(progress, pb.n_paths, f"simulate ({pb.scheme}, numpy)")
+    try:
+        for ci, p0 in enumerate(range(0, pb.n_paths, NUMPY_CHUNK)):
+            p1 = min(p0 + NUMPY_CHUNK, pb.n_paths)
+            nb = p1 - p0
+            rng = np.random.Generator(
+                np.random.PCG64(np.random.SeedSequence(pb.entropy, spawn_key=(ci,))))
+            x = np.array(np.broadcast_to(pb.x0 if pb.x0.shape[0] == 1 else pb.x0[p0:p1],
+                                         (nb, STATE_DIM)))
+            ntot = na + nb
+            with np.errstate(over="ignore", invalid="ignore"):
+                for k in range(T):
+                    x = _advance_numpy(x, pb.tau, pb.g, int(pb.nsteps[k]), pb.dt,
+                                       float(pb.hlast[k]), pb.params, rng, pb.scheme)
+                    if record:
+                        out[k, p0:p1] = x
+                    d = x - x[0]
+                    s1 = d.sum(axis=0)
+                    mb = x[0] + s1 / nb
+                    m2b = d.T @ d - np.outer(s1, s1) / nb
+                    delta = mb - mean[k]
+                    mean[k] = mean[k] + delta * nb / ntot
+                    m2[k] = m2[k] + m2b + np.outer(delta, delta) * (na * nb / ntot)
+            na = ntot
+            if bar is not None:
+                bar.update(nb)
+    finally:
+        if bar is not None:
+            bar.close()
+    return mean, m2, out
+
+
+def _advance_numpy(x: Array, tau: Array, g: Array, n: int, dt: float, hlast: float,
+                   params: VehicleParams, rng: np.random.Generator, scheme: str) -> Array:
+    """n steps: n-1 of dt, then one of hlast, with the reference numpy steps."""
+    for j in range(n):
+        h = dt if j < n - 1 else hlast
+        if scheme == "em":
+            dW = np.sqrt(h) * rng.standard_normal(x.shape)
+            x = em_step(x, tau, g, h, dW, params)
+        else:
+            dW, dI10 = brownian_increments(rng, x.shape, h)
+            x = sra1_step(x, tau, g, h, dW, dI10, params)
+    return x
+
+
+def _run(pb: _Problem, record: bool, progress: bool) -> tuple[Array, Array, Array]:
+    runner = _run_numba if pb.backend == "numba" else _run_numpy
+    mean, m2, out = runner(pb, record, progress)
+    if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(m2))):
+        raise FloatingPointError(
+            f"the simulation diverged (non-finite states) with dt = {pb.dt}; "
+            "reduce dt or the size of x0 / tau")
+    return mean, m2, out
+
+
+def simulate(
+    params: VehicleParams,
+    noise: NoiseModel,
+    x0: npt.ArrayLike,
+    tau: npt.ArrayLike,
+    times: Sequence[float] | npt.ArrayLike,
+    n_paths: int,
+    dt: float = 0.01,
+    scheme: str = "em",
+    seed: int | None = None,
+    backend: str = "numba",
+    progress: bool = False,
+) -> SimulationResult:
+    """Monte Carlo mean and covariance of the SDE (eq. 3) at the output times.
+
+    Statistics are streamed: each chunk of paths keeps the sums of x - s and
+    (x - s)(x - s)ᵀ in float64, shifted by the chunk's first path s (variances here are
+    ~1e-7 around means ~0.05: unshifted E[x²] - E[x]² would lose most digits), and chunks
+    are merged in a fixed order with Chan et al.'s pairwise update. Memory is
+    O(T · n_chunks_per_block), never O(n_paths · steps).
+
+    Args:
+        params: the vehicle.
+        noise: an :mod:`auv_gym.noise` model; ``noise.diag(tau, params)`` is b's diagonal
+            (constant, since tau is constant, so both schemes apply to either model).
+        x0: initial state (6,), shared by all paths, or one per path (n_paths, 6).
+        tau: constant forces and moments (6,).
+        times: output times, s: finite, >= 0, non-decreasing (need not be multiples of
+            dt; 0 gives the initial distribution).
+        n_paths: number of paths, >= 2 (the unbiased covariance needs two).
+        dt: integration step, s, > 0.
+        scheme: ``"em"`` (Euler–Maruyama, strong order 1 for this additive noise) or
+            ``"sra"`` (Rößler SRA1, strong order 1.5, weak bias O(dt²)).
+        seed: integer >= 0 for a reproducible stream, or None for fresh entropy.
+        backend: ``"numba"`` (fused parallel kernel) or ``"numpy"`` (reference steps).
+            The two use different generators: same statistics, not the same numbers.
+        progress: show a tqdm bar on stderr.
+
+    Returns:
+        A :class:`SimulationResult`.
+
+    Raises:
+        ValueError: bad input, naming the parameter.
+        FloatingPointError: the paths became non-finite (dt far too large).
+    """
+    pb = _problem(params, noise, x0, tau, times, n_paths, dt, scheme, seed, backend, 2)
+    mean, m2, _ = _run(pb, record=False, progress=progress)
+    cov = m2 / (pb.n_paths - 1)
+    cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    return SimulationResult(times=pb.times, mean=mean, cov=cov, paths=pb.n_paths, dt=pb.dt,
+                            scheme=pb.scheme, backend=pb.backend, seed=pb.entropy)
+
+
+def sample_paths(
+    params: VehicleParams,
+    noise: NoiseModel,
+    x0: npt.ArrayLike,
+    tau: npt.ArrayLike,
+    times: Sequence[float] | npt.ArrayLike,
+    n_paths: int,
+    dt: float = 0.01,
+    scheme: str = "em",
+    seed: int | None = None,
+    backend: str = "numba",
+) -> Array:
+    """States of ``n_paths`` sample paths at the output times, shape (T, n_paths, 6).
+
+    For the same arguments (and an integer seed) these are exactly the paths whose
+    statistics :func:`simulate` returns. Memory is T · n_paths · 48 bytes: meant for a
+    few paths (figures, tests). Arguments as in :func:`simulate`; ``n_paths`` >= 1.
+    """
+    pb = _problem(params, noise, x0, tau, times, n_paths, dt, scheme, seed, backend, 1)
+    _, _, out = _run(pb, record=True, progress=False)
+    if not np.all(np.isfinite(out)):
+        raise FloatingPointError(f"the simulation diverged (non-finite states) with dt = "
+                                 f"{pb.dt}; reduce dt or the size of x0 / tau")
+    return out
+
+
+def propagate(
+    x: npt.ArrayLike,
+    tau: npt.ArrayLike,
+    g: npt.ArrayLike,
+    duration: float,
+    dt: float,
+    params: VehicleParams,
+    rng: np.random.Generator,
+    scheme: str = "em",
+) -> Array:
+    """Advance a batch of given states over ``duration`` with the numpy steps.
+
+    ``dt`` steps and a last shorter one that ends at ``duration`` exactly; tau and g are
+    held constant (as everywhere in this module).
+
+    Args:
+        x: states (N, 6) (any leading batch shape works).
+        tau: forces and moments, broadcastable to x.
+        g: diagonal of b, broadcastable to x (e.g. ``noise.diag(tau, params)``).
+        duration: time to advance, s, >= 0 (0 returns a copy).
+        dt: maximum step, s, > 0.
+        params: the vehicle.
+        rng: numpy Generator supplying the Brownian increments.
+        scheme: ``"em"`` or ``"sra"``.
+
+    Returns:
+        The new states, shape broadcast(x, tau, g).
+    """
+    xs = np.asarray(x, dtype=np.float64)
+    if xs.ndim == 0 or xs.shape[-1] != STATE_DIM:
+        raise ValueError(f"x must have last axis of length 6, got shape {xs.shape}")
+    if isinstance(duration, bool) or not isinstance(duration, numbers.Real) or not (
+            math.isfinite(float(duration)) and float(duration) >= 0.0):
+        raise ValueError(f"duration must be finite and >= 0, got {duration!r}")
+    step = _check_dt(dt)
+    sch = _check_choice("scheme", scheme, SCHEMES)
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy Generator, got {rng!r}")
+    tau_a = np.asarray(tau, dtype=np.float64)
+    g_a = np.asarray(g, dtype=np.float64)
+    try:
+        shape = np.broadcast_shapes(xs.shape, tau_a.shape, g_a.shape)
+    except ValueError:
+        raise ValueError(f"tau {tau_a.shape} and g {g_a.shape} must broadcast to x "
+                         f"{xs.shape}") from None
+    xs = np.array(np.broadcast_to(xs, shape))
+    (n,), (hlast,) = step_schedule(np.array([float(duration)]), step)
+    return _advance_numpy(xs, tau_a, g_a, int(n), step, float(hlast), params, rng, sch)
