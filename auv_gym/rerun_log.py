@@ -1051,9 +1051,8 @@ def rerun_executable() -> Path:
 
 
 def _run_cli(args: Sequence[str], timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, RERUN_ANALYTICS="false")
     return subprocess.run([str(rerun_executable()), *args], capture_output=True, text=True,
-                          timeout=timeout, env=env, check=False)
+                          timeout=timeout, check=False)
 
 
 def verify(path: str | os.PathLike[str], *, check_footers: bool = True) -> tuple[bool, str]:
