@@ -1030,6 +1030,73 @@ def write_episode(path: str | os.PathLike[str], buffer: EpisodeBuffer, *,
     return Path(path)
 
 
+class EpisodeRecorder:
+    """Each episode to its own file ``<directory>/<name_prefix>-<k>.rrd`` (k = 0, 1, …).
+
+    What an env with ``render_mode="rerun"`` (or the :class:`~auv_gym.wrappers.RecordEpisodes`
+    wrapper) holds: :meth:`begin` at reset, :meth:`step` per step (numpy copies only),
+    :meth:`end` when the episode terminates or is truncated, :meth:`close` with the env. A
+    :meth:`begin` while an episode is open writes that episode first (cut short by a reset);
+    :meth:`close` writes a partial episode. Rerun is imported when the first file is written.
+
+    Args:
+        directory: Where the files go (created when the first one is written).
+        name_prefix: File name prefix.
+        blueprint: Blueprint kind or object of every file (default ``"episode"``).
+        log_kwargs: Passed on to :func:`log_episode` (e.g. ``action_names``).
+
+    Attributes:
+        paths: The files written so far, in order.
+    """
+
+    def __init__(self, directory: str | os.PathLike[str], name_prefix: str = "episode", *,
+                 blueprint: rrb.Blueprint | BlueprintKind | None = "episode",
+                 **log_kwargs: Any) -> None:
+        if not isinstance(name_prefix, str) or not _NAME_RE.match(name_prefix):
+            raise ValueError(f"name_prefix: must be a non-empty name of letters, digits, "
+                             f"'_', '-', '.', got {name_prefix!r}")
+        self.directory = Path(directory)
+        self.name_prefix = name_prefix
+        self.blueprint = blueprint
+        self.log_kwargs = log_kwargs
+        self.buffer = EpisodeBuffer()
+        self.paths: list[Path] = []
+        self._open = False
+
+    @property
+    def episode_index(self) -> int:
+        """Index ``k`` of the next file to be written."""
+        return len(self.paths)
+
+    def begin(self, **points: Any) -> None:
+        """Start an episode with its reset point (see :meth:`EpisodeBuffer.start`)."""
+        self.end()
+        self.buffer.start(**points)
+        self._open = True
+
+    def step(self, **values: Any) -> None:
+        """Record one step (see :meth:`EpisodeBuffer.step`); ignored when no episode is open."""
+        if self._open:
+            self.buffer.step(**values)
+
+    def end(self) -> Path | None:
+        """Write the open episode (if it has a step) to its file; returns the path or None."""
+        path = None
+        if self._open and len(self.buffer) > 0:
+            k = self.episode_index
+            path = write_episode(self.directory / f"{self.name_prefix}-{k}.rrd", self.buffer,
+                                 recording_name=f"{self.name_prefix} {k}",
+                                 blueprint=self.blueprint, **self.log_kwargs)
+            self.paths.append(path)
+        self.buffer.clear()
+        self._open = False
+        return path
+
+    def close(self) -> None:
+        """Write a partial episode, if one is open."""
+        self.end()
+
+
 # ---------------------------------------------------------------------------------------
 # The rerun CLI, verification, recovery of killed recordings
 # ---------------------------------------------------------------------------------------

@@ -15,7 +15,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from auv_gym.rerun_log import EpisodeBuffer, write_episode
+from auv_gym.rerun_log import EpisodeRecorder
 
 #: The ``info`` keys of the auv_gym env that are logged when present (SPEC §7):
 #: ``time`` (s), ``state`` (6), ``position_ned`` (3), ``quaternion`` (4, scalar first w, x,
@@ -35,34 +35,33 @@ class RecordEpisodes(gym.Wrapper):
 
     An episode is written when it terminates or is truncated, when ``reset`` is called in
     the middle of one, and on ``close`` (a partial episode). Each file is written under a
-    temporary name and renamed when complete.
+    temporary name and renamed when complete (:class:`auv_gym.rerun_log.EpisodeRecorder`).
 
     Args:
         env: Any Gymnasium env (observations and actions flattened to float vectors).
         directory: Where the recordings go (created if needed).
         name_prefix: File name prefix.
         blueprint: Blueprint kind or object for every file (default ``"episode"``).
+        **log_kwargs: Passed on to :func:`auv_gym.rerun_log.log_episode`
+            (e.g. ``action_names``, ``obs_names``).
 
     Attributes:
         episode_paths: The files written so far, in order.
     """
 
     def __init__(self, env: gym.Env, directory: str | os.PathLike[str],
-                 name_prefix: str = "episode", *, blueprint: Any = "episode") -> None:
+                 name_prefix: str = "episode", *, blueprint: Any = "episode",
+                 **log_kwargs: Any) -> None:
         super().__init__(env)
-        if not name_prefix or "/" in name_prefix or os.sep in name_prefix:
-            raise ValueError(f"name_prefix: must be a non-empty file name part, got "
-                             f"{name_prefix!r}")
-        self.directory = Path(directory)
-        self.name_prefix = name_prefix
-        self.blueprint = blueprint
-        self.episode_paths: list[Path] = []
-        self._buffer = EpisodeBuffer()
-        self._episode = 0
+        self.recorder = EpisodeRecorder(directory, name_prefix, blueprint=blueprint,
+                                        **log_kwargs)
         self._steps = 0
-        self._active = False
         dt = getattr(env.unwrapped, "dt", None)
         self._dt = float(dt) if isinstance(dt, (int, float)) and dt > 0 else None
+
+    @property
+    def episode_paths(self) -> list[Path]:
+        return self.recorder.paths
 
     def _flat(self, space: gym.Space, value: Any) -> np.ndarray:
         try:
@@ -73,45 +72,30 @@ class RecordEpisodes(gym.Wrapper):
     def _points(self, obs: Any, info: dict[str, Any]) -> dict[str, Any]:
         pts: dict[str, Any] = {"obs": self._flat(self.observation_space, obs)}
         for key in INFO_POINT_KEYS:
-            if key in info and info[key] is not None:
+            if info.get(key) is not None:
                 pts[key] = np.asarray(info[key], dtype=np.float64)
         if "time" not in pts and self._dt is not None:
             pts["time"] = self._steps * self._dt
         return pts
 
-    def _write(self) -> None:
-        if self._active and len(self._buffer) > 0:
-            path = self.directory / f"{self.name_prefix}-{self._episode}.rrd"
-            write_episode(path, self._buffer,
-                          recording_name=f"{self.name_prefix} {self._episode}",
-                          blueprint=self.blueprint)
-            self.episode_paths.append(path)
-            self._episode += 1
-        self._buffer.clear()
-        self._active = False
-
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        self._write()  # an episode cut short by reset is still an episode
         obs, info = self.env.reset(seed=seed, options=options)
         self._steps = 0
-        self._buffer.start(**self._points(obs, info))
-        self._active = True
+        self.recorder.begin(**self._points(obs, info))  # writes an episode cut short first
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        if self._active:
-            self._steps += 1
-            tau = info.get("tau")
-            self._buffer.step(action=self._flat(self.action_space, action),
-                              reward=float(reward),
-                              tau=None if tau is None else np.asarray(tau, dtype=np.float64),
-                              **self._points(obs, info))
-            if terminated or truncated:
-                self._write()
+        self._steps += 1
+        tau = info.get("tau")
+        self.recorder.step(action=self._flat(self.action_space, action), reward=float(reward),
+                           tau=None if tau is None else np.asarray(tau, dtype=np.float64),
+                           **self._points(obs, info))
+        if terminated or truncated:
+            self.recorder.end()
         return obs, reward, terminated, truncated, info
 
     def close(self) -> None:
-        self._write()
+        self.recorder.close()
         super().close()

@@ -328,12 +328,12 @@ def test_record_episodes_pendulum_matches_the_rollout(tmp_path):
         obs_log.append(np.array(obs_e, dtype=np.float64))
         act_log.append(np.array(act_e, dtype=np.float64))
         rew_log.append(np.array(rew_e, dtype=np.float64))
-    env.reset(seed=99)
-    for _ in range(7):
-        env.step(env.action_space.sample())
-    env.close()  # a partial episode of 7 steps
-    assert [p.name for p in env.episode_paths] == ["episode-0.rrd", "episode-1.rrd",
-                                                   "episode-2.rrd"]
+    for n_steps in (4, 7):  # cut short by a reset, then by close
+        env.reset(seed=99)
+        for _ in range(n_steps):
+            env.step(env.action_space.sample())
+    env.close()
+    assert [p.name for p in env.episode_paths] == [f"episode-{k}.rrd" for k in range(4)]
     for k, path in enumerate(env.episode_paths[:2]):
         assert_verifies(path)
         r = rl.RecordingReader(path)
@@ -347,7 +347,8 @@ def test_record_episodes_pendulum_matches_the_rollout(tmp_path):
         np.testing.assert_array_equal(a, act_log[k][:, 0])
         np.testing.assert_array_equal(read_scalars(r, "reward")[1], rew_log[k])
         assert "reward" in view_origins(r)["TimeSeries"]
-    assert rl.RecordingReader(env.episode_paths[2]).num_rows("reward") == 7
+    assert rl.RecordingReader(env.episode_paths[2]).num_rows("reward") == 4
+    assert rl.RecordingReader(env.episode_paths[3]).num_rows("reward") == 7
     assert not list((tmp_path / "pend").glob("*.partial"))
 
 
