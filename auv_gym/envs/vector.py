@@ -1,0 +1,282 @@
+"""A natively batched ``AUVStabilize`` (Gymnasium ``VectorEnv``), sharing the single env's kernel.
+
+``gymnasium.make_vec("AUVStabilize-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+builds :class:`AUVStabilizeVectorEnv`. Its rows are N independent copies of the task of
+:class:`~auv_gym.envs.stabilize.AUVStabilizeEnv` (same configuration keywords, same
+dynamics kernel :func:`auv_gym.envs.kernel.advance`, same reward and termination), advanced
+together in one compiled loop, with one ``np.random.Generator`` (``self.np_random``) for
+the whole batch. Rows are therefore statistically, not bitwise, equal to single envs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from auv_gym.dynamics import STATE_DIM, Array
+from auv_gym.envs.config import StabilizeConfig, parse_x0
+from auv_gym.envs.kernel import advance, fill_standard_normal
+from auv_gym.envs.kinematics import IDENTITY_QUATERNION
+from auv_gym.envs.sensing import HeldSensors
+from auv_gym.envs.stabilize import action_space, observation_space
+
+
+class AUVStabilizeVectorEnv(VectorEnv):
+    """N rows of ``AUVStabilize-v0`` stepped as one batch, with Gymnasium 1.x autoreset.
+
+    Autoreset follows ``AutoresetMode.NEXT_STEP`` (as ``CartPoleVectorEnv``): the step in
+    which row i terminates or truncates returns its last observation with
+    ``terminated[i]`` / ``truncated[i]`` set; the *next* ``step`` ignores ``actions[i]``,
+    resets row i (and only it) and returns its initial observation with reward 0 and both
+    flags False. Truncation is internal, at ``max_episode_steps`` steps (default 300, which
+    ``make_vec`` passes from the registration); ``None`` disables it.
+
+    ``info`` holds the single env's keys batched along axis 0 (``state`` (N, 6), ``time``
+    (N,), ``tau`` (N, 6), ``position_ned`` (N, 3), ``quaternion`` (N, 4), ``lost_control``
+    (N,), ``disturbance`` (N, 6) if on, ``sensors`` {``readings``, ``fresh``} (N, 6) in
+    sensor mode), each with Gymnasium's ``_key`` mask (all True: every row reports).
+
+    ``reset(seed=s, options=...)`` seeds the batch's generator; options: ``"x0"`` (6,) or
+    (N, 6) initial states, ``"reset_mask"`` (N,) bool to reset only those rows (the others
+    keep their state; the seed, if given, reseeds the generator first).
+
+    Args:
+        num_envs: number of rows N >= 1.
+        max_episode_steps: horizon in control steps, or None.
+        render_mode: must be None.
+        **kwargs: the configuration of the single env (see its docstring).
+    """
+
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": [],
+        "render_fps": 10,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 300,
+                 render_mode: str | None = None, **kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
+                or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, int | np.integer) or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be an integer >= 1 or None, "
+                             f"got {max_episode_steps!r}")
+        if render_mode is not None:
+            raise ValueError(f"render_mode must be None (no render modes yet), got "
+                             f"{render_mode!r}")
+        self.render_mode = render_mode
+        self.num_envs = n = int(num_envs)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.config = cfg = StabilizeConfig.from_kwargs(**kwargs)
+
+        self.single_observation_space = observation_space(cfg)
+        self.single_action_space = action_space()
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+
+        self._sensor_mode = cfg.obs_mode == "sensors"
+        k = cfg.normals_per_substep
+        self._z_shape = (n, cfg.substeps, k)
+        self._n_kernel = n * cfg.substeps * k
+        self._n_sensor = n * STATE_DIM if self._sensor_mode else 0
+        self._z = np.empty(self._n_kernel + self._n_sensor)
+
+        self._x = np.zeros((n, STATE_DIM))
+        self._pose = np.zeros((n, 7))
+        self._pose[:, 3] = 1.0
+        self._dist = np.zeros((n, STATE_DIM))
+        self._dist_mean = np.zeros((n, STATE_DIM))
+        self._tau = np.zeros((n, STATE_DIM))
+        self._traj = np.zeros((n, cfg.substeps + 1, STATE_DIM) if self._sensor_mode
+                              else (1, 1, STATE_DIM))
+        self._sensors = HeldSensors(cfg.sensors, n, cfg.control_dt, cfg.substeps)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._lost = np.zeros(n, dtype=bool)
+        self._prev_done = np.zeros(n, dtype=bool)
+        self._ready = False
+
+    # ----- Gymnasium API --------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"x0", "reset_mask"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; "
+                             "known: ['reset_mask', 'x0']")
+        mask = options.get("reset_mask")
+        if mask is None:
+            mask = np.ones(self.num_envs, dtype=bool)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape "
+                                 f"({self.num_envs},), got {mask.dtype} {mask.shape}")
+            if not self._ready and not mask.all():
+                raise ValueError("the first reset must reset every row (no reset_mask)")
+        x0 = options.get("x0")
+        if x0 is not None:
+            cfg = self.config
+            x0 = parse_x0(x0, cfg.max_speed, cfg.max_angular_rate, rows=self.num_envs)
+            if x0.ndim == 2:
+                x0 = x0[mask]
+        self.reset_rows(mask, x0)
+        self._prev_done[mask] = False
+        self._ready = True
+        return self._obs(), self._info()
+
+    def step(
+        self, actions: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        reset = self._prev_done.copy()
+        reward, terminated, truncated = self.advance(actions, skip=reset)
+        if reset.any():
+            self.reset_rows(reset)
+            reward[reset] = 0.0
+            terminated[reset] = False
+            truncated[reset] = False
+        self._prev_done = terminated | truncated
+        return self._obs(), reward, terminated, truncated, self._info()
+
+    # ----- building blocks (also used by the SB3 adapter) --------------------------------
+    def reset_rows(self, mask: npt.NDArray[np.bool_], x0: Array | None = None) -> None:
+        """Start new episodes in the rows where mask is True (x0 (6,) or (rows, 6) fixes them).
+
+        Draws, from ``self.np_random``: the initial states, then the disturbance's
+        stationary start (if on), then the sensors' initial noise (sensor mode).
+        """
+        cfg = self.config
+        rows = np.flatnonzero(mask)
+        m = rows.size
+        if m == 0:
+            return
+        rng = self.np_random
+        if x0 is None and cfg.x0 is not None:
+            x0 = np.asarray(cfg.x0)
+        if x0 is None:
+            high = cfg.array("init_high")
+            x0 = rng.uniform(-high, high, size=(m, STATE_DIM))
+        self._x[rows] = x0
+        self._pose[rows, :3] = 0.0
+        self._pose[rows, 3:] = IDENTITY_QUATERNION
+        self._tau[rows] = 0.0
+        if cfg.has_disturbance:
+            self._dist[rows] = cfg.disturbance.stationary(rng.standard_normal((m, STATE_DIM)))
+        self._dist_mean[rows] = self._dist[rows]
+        if self._sensor_mode:
+            self._sensors.reset_rows(rows, self._x[rows], rng.standard_normal((m, STATE_DIM)))
+        self._steps[rows] = 0
+        self._lost[rows] = False
+
+    def advance(
+        self, actions: npt.ArrayLike, skip: npt.NDArray[np.bool_] | None = None
+    ) -> tuple[Array, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+        """One control step of every row, no autoreset: (reward, terminated, truncated).
+
+        Rows where ``skip`` is True are advanced too (they are about to be reset) but their
+        actions are not validated. Raises ValueError on NaN/inf actions (nothing changes)
+        and FloatingPointError if a state became non-finite.
+        """
+        if not self._ready:
+            raise RuntimeError("call reset() before step()")
+        cfg = self.config
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, STATE_DIM):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 6), got {a.shape}")
+        finite = np.isfinite(a).all(axis=1)
+        if skip is not None:
+            finite |= skip
+            a = np.where(skip[:, None], 0.0, a)
+        if not finite.all():
+            bad = np.flatnonzero(~finite)
+            raise ValueError(f"actions must be finite (no NaN or inf); rows {bad.tolist()[:10]}")
+        a = np.clip(a, -1.0, 1.0)
+        np.multiply(a, cfg.array("tau_max"), out=self._tau)
+        n_k = self._n_kernel
+        z = self._z
+        fill_standard_normal(self.np_random, z)  # == self.np_random.standard_normal(z.size)
+        advance(
+            self._x, self._pose, self._dist, self._tau, z[:n_k].reshape(self._z_shape), cfg.h,
+            cfg.substeps, cfg.array("inv_scale"), cfg.array("c"), cfg.array("g_add"),
+            cfg.array("g_rel"), cfg.scheme_id, cfg.has_noise, cfg.array("ou_a"),
+            cfg.array("ou_b"), cfg.has_disturbance, self._dist_mean, self._traj,
+            self._sensor_mode,
+        )
+        if self._sensor_mode:
+            self._sensors.update(self._steps, self._traj, z[n_k:].reshape(self.num_envs, -1))
+        self._steps += 1
+        x = self._x
+        if not np.isfinite(x).all():
+            self._ready = False
+            raise FloatingPointError(
+                "a state became non-finite in one control step; the configuration "
+                "(control_dt, substeps, tau_max, noise) is too coarse or too strong"
+            )
+        x2 = x * x
+        speed2 = x2[:, :3].sum(axis=1)
+        rate2 = x2[:, 3:].sum(axis=1)
+        terminated = (speed2 > cfg.max_speed**2) | (rate2 > cfg.max_angular_rate**2)
+        self._lost = terminated.copy()
+        reward = -(x2 @ cfg.array("weights") + cfg.action_weight * np.einsum("ij,ij->i", a, a))
+        if self.max_episode_steps is None:
+            truncated = np.zeros(self.num_envs, dtype=bool)
+        else:
+            truncated = self._steps >= self.max_episode_steps
+        return reward, terminated, truncated
+
+    def observations(self) -> np.ndarray:
+        """The current observations (N, obs_dim), float32 (a new array)."""
+        return self._obs()
+
+    # ----- helpers -----------------------------------------------------------------------
+    def _obs(self) -> np.ndarray:
+        if self._sensor_mode:
+            s = self._sensors
+            return np.concatenate([s.readings, s.fresh], axis=1).astype(np.float32)
+        return self._x.astype(np.float32)
+
+    def _info(self) -> dict[str, Any]:
+        cfg = self.config
+        n = self.num_envs
+        info: dict[str, Any] = {
+            "state": self._x.copy(),
+            "time": self._steps * cfg.control_dt,
+            "tau": self._tau.copy(),
+            "position_ned": self._pose[:, :3].copy(),
+            "quaternion": self._pose[:, 3:].copy(),
+            "lost_control": self._lost.copy(),
+        }
+        if cfg.has_disturbance:
+            info["disturbance"] = self._dist_mean.copy()
+        if self._sensor_mode:
+            info["sensors"] = {
+                "readings": self._sensors.readings.copy(),
+                "fresh": self._sensors.fresh.copy(),
+                "_readings": np.ones(n, dtype=bool),
+                "_fresh": np.ones(n, dtype=bool),
+            }
+        for key in list(info):
+            info[f"_{key}"] = np.ones(n, dtype=bool)
+        return info
+
+    def batch_info(self) -> dict[str, Any]:
+        """The current batched info dict (new arrays), as ``step`` returns it."""
+        return self._info()
+
+    @property
+    def lost_control(self) -> npt.NDArray[np.bool_]:
+        """(N,) bool: whether each row's last step lost control (a copy)."""
+        return self._lost.copy()
+
+    @property
+    def states(self) -> Array:
+        """The true states (a copy), float64 (N, 6)."""
+        return self._x.copy()
