@@ -431,11 +431,13 @@ def test_a_killed_writer_leaves_a_readable_prefix(tmp_path):
     path = tmp_path / "killed.rrd"
     proc = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stdout=subprocess.PIPE,
                             text=True)
+    flushed = 0
     try:
         for line in proc.stdout:
             flushed = int(line) + 1
             if flushed >= 6:
                 break
+        assert flushed >= 6, "the writer stopped before flushing 6 blocks"
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.wait(timeout=30)
