@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
-from auv_gym.estimators.safety import repair_psd, symmetrize
+from auv_gym.estimators.safety import is_positive_definite, repair_psd, symmetrize
 from auv_gym.noise import NoiseModel, diffusion_cov
 from auv_gym.sensors import Sensor
 
@@ -144,6 +144,7 @@ class Estimator(abc.ABC):
             raise ValueError(f"t = {t} is before the estimator's time {self.t}")
         dt = t - self.t
         if dt > TIME_TOL:
+            self._check_current()
             try:
                 with np.errstate(over="raise", invalid="raise"):
                     self._predict(dt)
@@ -164,6 +165,7 @@ class Estimator(abc.ABC):
         if z.shape != (sensor.dim,) or not np.all(np.isfinite(z)):
             raise ValueError(f"z must be {sensor.dim} finite numbers for sensor "
                              f"{sensor.name!r}, got shape {z.shape}")
+        self._check_current()
         nis, ll = math.nan, math.nan
         try:
             with np.errstate(over="raise", invalid="raise"):
@@ -197,6 +199,16 @@ class Estimator(abc.ABC):
         self.P = P
 
     # -- safety ------------------------------------------------------------------------
+    def _check_current(self) -> None:
+        """Before a step: a belief corrupted from outside is rolled back (a failure)."""
+        x = np.asarray(self.x, dtype=np.float64)
+        P = np.asarray(self.P, dtype=np.float64)
+        if x.size != STATE_DIM or P.shape != (STATE_DIM, STATE_DIM) or not (
+                np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
+            self._guard(False, 0.0)
+        elif not np.array_equal(P, P.T) or not is_positive_definite(P):
+            self._guard(True, 0.0)  # repair it (counted) before stepping
+
     def _guard(self, ok: bool, dt: float) -> None:
         x = np.asarray(self.x, dtype=np.float64).reshape(-1)
         P = np.asarray(self.P, dtype=np.float64)

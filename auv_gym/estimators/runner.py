@@ -19,7 +19,7 @@ import numpy.typing as npt
 from auv_gym.dynamics import STATE_DIM, Array
 from auv_gym.estimators.base import TIME_TOL, Estimator, check_belief
 from auv_gym.estimators.truth import TruthSet
-from auv_gym.sensors import SensorSuite
+from auv_gym.sensors import Sensor, SensorSuite
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,10 @@ def run_filter(estimator: Estimator, times: npt.ArrayLike, measurements: dict[st
         if z.shape != (s.count(t_end), s.dim):
             raise ValueError(f"measurements[{s.name!r}] must have shape "
                              f"{(s.count(t_end), s.dim)}, got {z.shape}")
-    suite = SensorSuite(**{s.name: s for s in used}) if used else SensorSuite(None, None)
+    def keep(s: Sensor | None) -> Sensor | None:
+        return s if s is not None and s.name in measurements else None
+
+    suite = SensorSuite(dvl=keep(sensors.dvl), gyro=keep(sensors.gyro))
     events = [(t, fired) for t, fired in suite.events(t_end) if t > t0 + TIME_TOL]
 
     estimator.reset(x0, P0, t0)

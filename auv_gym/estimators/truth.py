@@ -151,6 +151,16 @@ class TruthSet:
     def sensors(self) -> SensorSuite:
         return self.scenario.sensors
 
+    def subset(self, runs: int | slice | npt.ArrayLike) -> TruthSet:
+        """The truth set restricted to some runs (an int n means the first n)."""
+        sel = slice(0, runs) if isinstance(runs, int | np.integer) else runs
+        states = self.states[sel]
+        if states.ndim != 3 or states.shape[0] == 0:
+            raise ValueError(f"runs must select at least one run, got {runs!r}")
+        return dataclasses.replace(
+            self, states=states,
+            measurements={k: v[sel] for k, v in self.measurements.items()})
+
     def run_measurements(self, run: int) -> dict[str, Array]:
         """Readings of one run: per sensor, shape (K, dim)."""
         return {name: z[run] for name, z in self.measurements.items()}
