@@ -16,14 +16,30 @@ from auv_gym.envs.kernel import advance
 from auv_gym.envs.kinematics import IDENTITY_QUATERNION
 from auv_gym.envs.sensing import HeldSensors
 
+#: Observation bounds are this factor times the lost-control limits.
+OBS_LIMIT_FACTOR = 2.0
+
+
+def observation_bounds(cfg: StabilizeConfig) -> tuple[Array, Array]:
+    """(low, high) float32 bounds of the observation (see the env docstring).
+
+    The state components are bounded by twice the lost-control limits (±10 m/s, ±10 rad/s
+    by default); an episode ends before they are reached, so the clip to them binds only in
+    a pathological terminal step. Freshness flags lie in [0, 1].
+    """
+    lim = np.array([cfg.max_speed] * 3 + [cfg.max_angular_rate] * 3) * OBS_LIMIT_FACTOR
+    if cfg.obs_mode == "sensors":
+        low = np.r_[-lim, np.zeros(STATE_DIM)]
+        high = np.r_[lim, np.ones(STATE_DIM)]
+    else:
+        low, high = -lim, lim
+    return low.astype(np.float32), high.astype(np.float32)
+
 
 def observation_space(cfg: StabilizeConfig) -> spaces.Box:
     """The single-env observation space of a configuration (see the env docstring)."""
-    if cfg.obs_mode == "sensors":
-        low = np.r_[np.full(STATE_DIM, -np.inf), np.zeros(STATE_DIM)].astype(np.float32)
-        high = np.r_[np.full(STATE_DIM, np.inf), np.ones(STATE_DIM)].astype(np.float32)
-        return spaces.Box(low, high, dtype=np.float32)
-    return spaces.Box(-np.inf, np.inf, shape=(STATE_DIM,), dtype=np.float32)
+    low, high = observation_bounds(cfg)
+    return spaces.Box(low, high, dtype=np.float32)
 
 
 def action_space() -> spaces.Box:
@@ -76,16 +92,21 @@ class AUVStabilizeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    ``obs_mode="state"`` (default): the true state, ``Box(-inf, inf, (6,), float32)``.
+    ``obs_mode="state"`` (default): the true state, ``Box((6,), float32)``.
 
     | Num | Observation            | Min  | Max | Unit  |
     |-----|------------------------|------|-----|-------|
-    | 0   | surge velocity vx      | -Inf | Inf | m/s   |
-    | 1   | sway velocity vy       | -Inf | Inf | m/s   |
-    | 2   | heave velocity vz      | -Inf | Inf | m/s   |
-    | 3   | roll rate p            | -Inf | Inf | rad/s |
-    | 4   | pitch rate q           | -Inf | Inf | rad/s |
-    | 5   | yaw rate r             | -Inf | Inf | rad/s |
+    | 0   | surge velocity vx      | -10  | 10  | m/s   |
+    | 1   | sway velocity vy       | -10  | 10  | m/s   |
+    | 2   | heave velocity vz      | -10  | 10  | m/s   |
+    | 3   | roll rate p            | -10  | 10  | rad/s |
+    | 4   | pitch rate q           | -10  | 10  | rad/s |
+    | 5   | yaw rate r             | -10  | 10  | rad/s |
+
+    The bounds are twice the lost-control limits (``max_speed``, ``max_angular_rate``);
+    the observation is clipped to them, which can bind only in the terminal step of an
+    extreme configuration (an episode ends at half these values). ``info["state"]`` is
+    never clipped.
 
     ``obs_mode="sensors"``: ``Box((12,), float32)``; entries 0–5 are the held sensor
     readings of the six components above (DVL for 0–2 at 5 Hz, σ = 0.01 m/s; gyro for 3–5
@@ -187,6 +208,7 @@ class AUVStabilizeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.config = cfg = StabilizeConfig.from_kwargs(**kwargs)
         self.observation_space = observation_space(cfg)
         self.action_space = action_space()
+        self._obs_low, self._obs_high = observation_bounds(cfg)
 
         self._inv_scale = cfg.array("inv_scale")
         self._c = cfg.array("c")
@@ -290,8 +312,10 @@ class AUVStabilizeEnv(gym.Env[np.ndarray, np.ndarray]):
     def _obs(self) -> np.ndarray:
         if self._sensor_mode:
             s = self._sensors
-            return np.concatenate([s.readings[0], s.fresh[0]]).astype(np.float32)
-        return self._x[0].astype(np.float32)
+            obs = np.concatenate([s.readings[0], s.fresh[0]]).astype(np.float32)
+        else:
+            obs = self._x[0].astype(np.float32)
+        return np.clip(obs, self._obs_low, self._obs_high, out=obs)
 
     def _info(self) -> dict[str, Any]:
         pose = self._pose[0]

@@ -22,7 +22,7 @@ from auv_gym.envs.config import StabilizeConfig, parse_x0
 from auv_gym.envs.kernel import advance, fill_standard_normal
 from auv_gym.envs.kinematics import IDENTITY_QUATERNION
 from auv_gym.envs.sensing import HeldSensors
-from auv_gym.envs.stabilize import action_space, observation_space
+from auv_gym.envs.stabilize import action_space, observation_bounds, observation_space
 
 
 class AUVStabilizeVectorEnv(VectorEnv):
@@ -78,6 +78,7 @@ class AUVStabilizeVectorEnv(VectorEnv):
 
         self.single_observation_space = observation_space(cfg)
         self.single_action_space = action_space()
+        self._obs_low, self._obs_high = observation_bounds(cfg)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
 
@@ -240,8 +241,10 @@ class AUVStabilizeVectorEnv(VectorEnv):
     def _obs(self) -> np.ndarray:
         if self._sensor_mode:
             s = self._sensors
-            return np.concatenate([s.readings, s.fresh], axis=1).astype(np.float32)
-        return self._x.astype(np.float32)
+            obs = np.concatenate([s.readings, s.fresh], axis=1).astype(np.float32)
+        else:
+            obs = self._x.astype(np.float32)
+        return np.clip(obs, self._obs_low, self._obs_high, out=obs)
 
     def _info(self) -> dict[str, Any]:
         cfg = self.config
