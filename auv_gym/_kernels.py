@@ -69,7 +69,9 @@ def _uniform(s0, s1, s2, s3):  # type: ignore[no-untyped-def]
 
 # --- 256-layer ziggurat for N(0, 1) -----------------------------------------------------
 ZIG_R = 3.6541528853610087963519472518
-_ZIG_V = 4.92867323399e-3  # area of each layer (and of the base strip with the tail)
+#: Area of each layer (and of the base strip with the tail): r f(r) + ∫_r^∞ f, f = e^{-x²/2}.
+_ZIG_V = ZIG_R * math.exp(-0.5 * ZIG_R**2) + math.sqrt(math.pi / 2) * math.erfc(
+    ZIG_R / math.sqrt(2.0))
 
 
 def ziggurat_tables() -> tuple[
@@ -77,7 +79,8 @@ def ziggurat_tables() -> tuple[
 ]:
     """Tables (ki, wi, fi) of the 256-layer ziggurat (Marsaglia & Tsang 2000), 52-bit.
 
-    Same construction as the tables in numpy's ``ziggurat_constants.h``.
+    Same construction as the tables in numpy's ``ziggurat_constants.h`` (which agree
+    with these to about 1e-15 relative).
     """
     m1 = 2.0**52
     ki = np.zeros(256, dtype=np.uint64)
