@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0, STATE_NAMES, STATE_UNITS, Array
 from auv_gym.noise import NOISE_FREE, PAPER_HIGH, PAPER_LOW, AdditiveNoise
@@ -54,19 +55,40 @@ DEPARTURE = 0.2
 
 @dataclass(frozen=True)
 class NoiseSetResult:
-    """Everything computed for one noise set."""
+    """Everything computed for one noise set, on the figure grid ``path_times``."""
 
     name: str
-    predictor_mean: Array  # (T, 6) at PAPER_TIMES
-    predictor_cov: Array  # (T, 6, 6)
-    mc_mean: Array  # (T, 6)
-    mc_cov: Array  # (T, 6, 6), unbiased
+    path_times: Array  # (F,) figure grid, contains PAPER_TIMES
+    grid_pred_mean: Array  # (F, 6) predictor (eq. 5)
+    grid_pred_cov: Array  # (F, 6, 6)
+    grid_mc_mean: Array  # (F, 6) Monte Carlo
+    grid_mc_cov: Array  # (F, 6, 6), unbiased
     n_paths: int
-    path_times: Array  # (F,) figure grid
     sample_path: Array  # (F, 6) one path for figures 3–8
 
+    @property
+    def table_index(self) -> npt.NDArray[np.intp]:
+        """Rows of the grid at PAPER_TIMES."""
+        return np.searchsorted(self.path_times, PAPER_TIMES)
+
+    @property
+    def predictor_mean(self) -> Array:
+        return self.grid_pred_mean[self.table_index]
+
+    @property
+    def predictor_cov(self) -> Array:
+        return self.grid_pred_cov[self.table_index]
+
+    @property
+    def mc_mean(self) -> Array:
+        return self.grid_mc_mean[self.table_index]
+
+    @property
+    def mc_cov(self) -> Array:
+        return self.grid_mc_cov[self.table_index]
+
     def mc_var_se(self, i: int) -> Array:
-        """Standard error of the Monte Carlo variance P_ii (Gaussian approximation)."""
+        """Standard error of the Monte Carlo variance P_ii at PAPER_TIMES (Gaussian approx.)."""
         return self.mc_cov[:, i, i] * math.sqrt(2.0 / (self.n_paths - 1))
 
 
@@ -80,6 +102,13 @@ class PaperReproduction:
     settings: dict[str, Any] = field(default_factory=dict)
 
 
+def figure_grid(t_end: float, figure_dt: float) -> Array:
+    """Times 0, figure_dt, … up to t_end, with PAPER_TIMES included exactly."""
+    n = math.floor(t_end / figure_dt + 1e-9)
+    grid = np.round(np.arange(n + 1) * figure_dt, 9)
+    return np.unique(np.concatenate([grid, PAPER_TIMES]))
+
+
 def reproduce(
     n_paths: int = 20_000,
     dt: float = 0.01,
@@ -90,6 +119,9 @@ def reproduce(
     progress: bool = False,
 ) -> PaperReproduction:
     """Compute tables 1–3 (predictor and Monte Carlo) and the trajectories of figures 3–8.
+
+    Predictor and Monte Carlo statistics are computed on the whole figure grid (so the
+    Rerun recordings show mean ± 3σ bands over time); the tables read them at PAPER_TIMES.
 
     Args:
         n_paths: Monte Carlo paths per noise set (>= 2).
@@ -107,22 +139,23 @@ def reproduce(
         raise ValueError(f"n_paths must be >= 2 for a covariance, got {n_paths}")
     if t_end < PAPER_TIMES[-1]:
         raise ValueError(f"t_end must be >= {PAPER_TIMES[-1]} (the tables' horizon), got {t_end}")
+    if not (figure_dt > 0 and math.isfinite(figure_dt)):
+        raise ValueError(f"figure_dt must be finite and > 0, got {figure_dt}")
     params, x0, tau = PAPER_VEHICLE, PAPER_X0, np.zeros(6)
-    n_fig = round(t_end / figure_dt)
-    path_times = np.linspace(0.0, n_fig * figure_dt, n_fig + 1)
-    noise_free = predict(params, NOISE_FREE, x0, tau, path_times).mean
+    grid = figure_grid(t_end, figure_dt)
+    noise_free = predict(params, NOISE_FREE, x0, tau, grid).mean
     sets: dict[str, NoiseSetResult] = {}
     for k, (name, (noise, _eq)) in enumerate(NOISE_SETS.items()):
-        pred = predict(params, noise, x0, tau, PAPER_TIMES)
-        mc = simulate(params, noise, x0, tau, PAPER_TIMES, n_paths, dt=dt, scheme=scheme,
+        pred = predict(params, noise, x0, tau, grid)
+        mc = simulate(params, noise, x0, tau, grid, n_paths, dt=dt, scheme=scheme,
                       seed=seed + 2 * k, progress=progress)
-        path = sample_paths(params, noise, x0, tau, path_times, 1, dt=dt, scheme=scheme,
+        path = sample_paths(params, noise, x0, tau, grid, 1, dt=dt, scheme=scheme,
                             seed=seed + 2 * k + 1)[:, 0, :]
-        sets[name] = NoiseSetResult(name, pred.mean, pred.cov, mc.mean, mc.cov, n_paths,
-                                    path_times, path)
+        sets[name] = NoiseSetResult(name, grid, pred.mean, pred.cov, mc.mean, mc.cov,
+                                    n_paths, path)
     settings = {"n_paths": n_paths, "dt": dt, "scheme": scheme, "seed": seed, "tau": [0.0] * 6,
                 "vehicle": PAPER_VEHICLE.as_dict(), "x0": PAPER_X0.tolist()}
-    return PaperReproduction(sets, path_times, noise_free, settings)
+    return PaperReproduction(sets, grid, noise_free, settings)
 
 
 def _ratio(value: float, paper: float) -> float | None:
@@ -327,12 +360,38 @@ def report_markdown(rep: PaperReproduction, figures: list[Path]) -> str:
         "",
     ]
     lines += [f"![{p.stem}]({p.name})" for p in figures]
-    lines.append("")
+    lines += ["", "The same data, with the predictor's and the Monte Carlo mean ± 3σ over time, "
+              "are in the Rerun recordings `paper-low.rrd` and `paper-high.rrd` "
+              "(`auv-gym view paper-low.rrd`).", ""]
     return "\n".join(lines)
 
 
-def write_all(rep: PaperReproduction, out_dir: Path) -> dict[str, Path]:
-    """Write report.md, tables.md, tables.json and the PNG figures into ``out_dir``."""
+def write_recordings(rep: PaperReproduction, out_dir: Path) -> list[Path]:
+    """Figures 3–8 as Rerun recordings, one per noise set (``paper-low.rrd``, …).
+
+    Each holds the noise-free trajectory (``state/…``), the predictor's mean ± 3σ
+    (``predict/…``), the Monte Carlo mean ± 3σ (``mc/…``) and the figures' sample path
+    (``mc/paths/…``), on the ``sim_time`` timeline, with the simulation blueprint.
+    """
+    from auv_gym import rerun_log as rl
+
+    paths = []
+    for name, res in rep.sets.items():
+        path = Path(out_dir) / f"{name}.rrd"
+        with rl.Recording(path, recording_name=f"paper section 4, {name} "
+                          f"{NOISE_SETS[name][1]}", blueprint="simulation") as rec:
+            rl.log_states(rec, rep.path_times, rep.noise_free, label="noise-free ")
+            rl.log_moments(rec, res.path_times, res.grid_pred_mean, res.grid_pred_cov,
+                           root=rl.PREDICT, label="predictor")
+            rl.log_moments(rec, res.path_times, res.grid_mc_mean, res.grid_mc_cov,
+                           root=rl.MC, label=f"Monte Carlo ({res.n_paths} paths)")
+            rl.log_sample_paths(rec, res.path_times, res.sample_path[None], max_paths=1)
+        paths.append(path)
+    return paths
+
+
+def write_all(rep: PaperReproduction, out_dir: Path, rerun: bool = True) -> dict[str, Path]:
+    """Write report.md, tables.md, tables.json, the PNG figures and (``rerun``) recordings."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     figures = write_figures(rep, out_dir)
@@ -345,4 +404,7 @@ def write_all(rep: PaperReproduction, out_dir: Path) -> dict[str, Path]:
                                     encoding="utf-8")
     for p in figures:
         files[p.stem] = p
+    if rerun:
+        for p in write_recordings(rep, out_dir):
+            files[p.stem] = p
     return files

@@ -84,3 +84,27 @@ def test_bad_arguments():
         paper.reproduce(n_paths=1)
     with pytest.raises(ValueError, match="t_end"):
         paper.reproduce(n_paths=10, t_end=50.0)
+
+
+def test_recordings_replay_the_figures(rep, tmp_path):
+    from auv_gym import rerun_log as rl
+
+    files = paper.write_all(rep, tmp_path)
+    for name in ("paper-low", "paper-high"):
+        path = files[name]
+        ok, out = rl.verify(path)
+        assert ok, out
+        reader = rl.RecordingReader(path)
+        assert reader.views(), "the simulation blueprint is saved with the recording"
+        res = rep.sets[name]
+        t, vx = reader.scalars("state/v/vx", timeline=rl.TIMELINE_TIME)
+        assert len(t) == len(rep.path_times)
+        np.testing.assert_array_equal(vx, rep.noise_free[:, 0])
+        _, upper = reader.scalars("predict/v/vz/upper", timeline=rl.TIMELINE_TIME)
+        np.testing.assert_allclose(
+            upper, res.grid_pred_mean[:, 2] + 3 * np.sqrt(res.grid_pred_cov[:, 2, 2]),
+            rtol=1e-12)
+        _, mc = reader.scalars("mc/omega/r/mean", timeline=rl.TIMELINE_TIME)
+        np.testing.assert_array_equal(mc, res.grid_mc_mean[:, 5])
+        _, path0 = reader.scalars("mc/paths/v/vy/0", timeline=rl.TIMELINE_TIME)
+        np.testing.assert_array_equal(path0, res.sample_path[:, 1])
