@@ -121,6 +121,7 @@ class Estimator(abc.ABC):
         self.repairs = 0
         self.failures = 0
         self._good: tuple[Array, Array] = (np.zeros(STATE_DIM), np.eye(STATE_DIM))
+        self._checked: tuple[object, object] = (None, None)
 
     # -- public interface --------------------------------------------------------------
     def reset(self, x0: npt.ArrayLike, P0: npt.ArrayLike, t0: float = 0.0) -> None:
@@ -134,6 +135,7 @@ class Estimator(abc.ABC):
         self.failures = 0
         self._reset(x0, P0)
         self._good = (np.array(self.x, dtype=np.float64).copy(), np.array(self.P).copy())
+        self._checked = (None, None)
 
     def predict_to(self, t: float) -> None:
         """Advance the belief to time ``t`` (>= the current time) under the model."""
@@ -200,7 +202,13 @@ class Estimator(abc.ABC):
 
     # -- safety ------------------------------------------------------------------------
     def _check_current(self) -> None:
-        """Before a step: a belief corrupted from outside is rolled back (a failure)."""
+        """Before a step: a belief corrupted from outside is rolled back (a failure).
+
+        The belief the last guard accepted is trusted as long as ``x`` and ``P`` are the
+        same objects (in-place edits from outside are not detected).
+        """
+        if self.x is self._checked[0] and self.P is self._checked[1]:
+            return
         x = np.asarray(self.x, dtype=np.float64)
         P = np.asarray(self.P, dtype=np.float64)
         if x.size != STATE_DIM or P.shape != (STATE_DIM, STATE_DIM) or not (
@@ -219,9 +227,11 @@ class Estimator(abc.ABC):
             self.failures += 1
             gx, gP = self._good
             self._set_belief(gx.copy(), gP + self.Qc * dt, True)
+            self._checked = (self.x, self.P)
             return
         P_fixed, repaired = repair_psd(P)
         if repaired:
             self.repairs += 1
         self._set_belief(x, P_fixed, repaired)
         self._good = (x.copy(), P_fixed.copy())
+        self._checked = (self.x, self.P)

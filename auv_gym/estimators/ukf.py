@@ -3,6 +3,7 @@
 :class:`BatchedUKF` is a filterpy ``UnscentedKalmanFilter`` on the paper's model:
 
 * **Sigma points.** Merwe's scaled points with α = 1, β = 2, κ = 0 by default
+  (filterpy's ``MerweScaledSigmaPoints``, generated as one array expression)
   (2n + 1 = 13 points at ±√n σ along the columns of a Cholesky factor; weights
   Wm = (0, 1/12, …), Wc = (2, 1/12, …), all non-negative, so the predicted covariance is
   positive semi-definite by construction; the usual α = 1e-3 gives W0 ≈ -10⁶ and loses
@@ -83,43 +84,76 @@ def van_loan(J: npt.ArrayLike, Qc: npt.ArrayLike, dt: float) -> tuple[Array, Arr
     gives the same numbers, see the tests, but costs more and is slowed badly by BLAS
     threads on a loaded machine.)
     """
+    Phi, Q = _van_loan(J, Qc, dt, with_phi=True)
+    assert Phi is not None
+    return Phi, Q
+
+
+def process_noise(J: npt.ArrayLike, Qc: npt.ArrayLike, dt: float) -> Array:
+    """Q of :func:`van_loan` alone (Φ is then only formed if doubling needs it)."""
+    return _van_loan(J, Qc, dt, with_phi=False)[1]
+
+
+def _expm_series(A: Array, n_terms: int) -> Array:
+    out = np.eye(A.shape[0])
+    term = out
+    for k in range(1, n_terms + 1):
+        term = term @ A * (1.0 / k)
+        out = out + term
+    return out
+
+
+def _van_loan(J: npt.ArrayLike, Qc: npt.ArrayLike, dt: float,
+              with_phi: bool) -> tuple[Array | None, Array]:
     J = np.asarray(J, dtype=np.float64)
     Qc = np.asarray(Qc, dtype=np.float64)
     dt = float(dt)
     if not (math.isfinite(dt) and dt >= 0):
         raise ValueError(f"dt must be finite and >= 0, got {dt}")
-    n = J.shape[0]
     norm = float(np.max(np.sum(np.abs(J), axis=0))) * dt
     s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
     h = dt / 2**s
-    Phi = np.eye(n)
-    Q = np.zeros((n, n))
     Jh = J * h
-    # Terms of size (‖J‖₁ h)^k / k! relative to the first; stop below 1e-17.
+    # Terms shrink like (‖J‖₁ h)^k / k! relative to the first; stop below 1e-17.
     a = norm / 2**s
     n_terms, size = 1, 1.0
     while size > 1e-17 and n_terms < 30:
         n_terms += 1
         size *= a / n_terms
-    term_P = np.eye(n)
     X = Qc * h  # h^{k+1}/(k+1)! L^k(Qc), k = 0
+    Q = X
     for k in range(1, n_terms + 1):
-        Q = Q + X
-        term_P = term_P @ Jh / k
-        Phi = Phi + term_P
         JX = Jh @ X
-        X = (JX + JX.T) / (k + 1)
-    Q = Q + X
+        X = (JX + JX.T) * (1.0 / (k + 1))
+        Q = Q + X
+    Phi = _expm_series(Jh, n_terms) if (with_phi or s > 0) else None
     for _ in range(s):
+        assert Phi is not None
         Q = Phi @ Q @ Phi.T + Q
         Phi = Phi @ Phi
     return Phi, 0.5 * (Q + Q.T)
 
 
+class VectorMerwePoints(MerweScaledSigmaPoints):
+    """filterpy's Merwe scaled sigma points, generated without the per-dimension loop.
+
+    Same points and weights as ``MerweScaledSigmaPoints.sigma_points`` (rows of the upper
+    Cholesky factor U of (λ + n) P, χ = x, x + U_k, x - U_k), as one array expression.
+    """
+
+    def sigma_points(self, x, P):  # type: ignore[no-untyped-def]
+        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        if x.size != self.n:
+            raise ValueError(f"expected size(x) {self.n}, but size is {x.size}")
+        lam = self.alpha**2 * (self.n + self.kappa) - self.n
+        U = np.linalg.cholesky((lam + self.n) * np.atleast_2d(P)).T
+        return np.concatenate([x[None, :], x + U, x - U])
+
+
 def merwe_points(alpha: float = 1.0, beta: float = 2.0,
-                 kappa: float = 0.0) -> MerweScaledSigmaPoints:
-    """filterpy's Merwe scaled sigma points for the 6-D state (defaults: see module)."""
-    return MerweScaledSigmaPoints(STATE_DIM, alpha=alpha, beta=beta, kappa=kappa)
+                 kappa: float = 0.0) -> VectorMerwePoints:
+    """Merwe scaled sigma points for the 6-D state (defaults: see module)."""
+    return VectorMerwePoints(STATE_DIM, alpha=alpha, beta=beta, kappa=kappa)
 
 
 def sigma_point_moment_rhs(mean: npt.ArrayLike, P: npt.ArrayLike, tau: npt.ArrayLike,
@@ -218,16 +252,21 @@ class BatchedUKF(Estimator, UnscentedKalmanFilter):
 
     def _predict(self, dt: float) -> None:
         """Q by Van Loan at the prior mean, then filterpy's predict (batched sigma flow)."""
-        _, self.Q = van_loan(jacobian(self.x, self.params), self.Qc, dt)
+        self.Q = process_noise(jacobian(self.x, self.params), self.Qc, dt)
         UnscentedKalmanFilter.predict(self, dt=dt)
 
     def _update(self, sensor: Sensor, z: Array) -> tuple[Array, Array]:
         idx = list(sensor.indices)
         self._dim_z = sensor.dim
         UnscentedKalmanFilter.update(self, z, R=sensor.R, hx=lambda s: s[idx])
+        self._stale_sigmas = True
         return np.asarray(self.y, dtype=np.float64), np.asarray(self.S, dtype=np.float64)
 
     def _set_belief(self, x: Array, P: Array, changed: bool) -> None:
         super()._set_belief(x, P, changed)
-        # Sigma points of the current belief, for a second update at the same instant.
-        self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
+        # After an update (or a repair) the sigma points must be those of the current
+        # belief, for a second update at the same instant; filterpy's predict has
+        # already regenerated them from its prior.
+        if changed or getattr(self, "_stale_sigmas", True):
+            self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
+            self._stale_sigmas = False
