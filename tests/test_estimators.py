@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
+import json
+import runpy
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,13 +16,17 @@ from filterpy.kalman import ExtendedKalmanFilter, SimplexSigmaPoints, UnscentedK
 
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0, jacobian
 from auv_gym.estimators import (
+    ESTIMATORS,
     BatchedUKF,
     ContinuousDiscreteEKF,
     MomentPredictor,
     SDEEnsembleKF,
+    benchmark,
     chi2_bounds,
     evaluate,
     make_estimator,
+    metrics_table,
+    predictor_check,
     repair_psd,
     run_estimator,
     run_filter,
@@ -333,16 +342,21 @@ def test_estimators_repair_or_roll_back_instead_of_crashing(kind):
 
 
 def test_tiny_sensor_noise_is_survived_with_counts():
-    # A gyro 10⁶ times more precise than the default pushes the UKF's P - K S Kᵀ to the
-    # edge of round-off: the run completes, every covariance positive definite.
+    # Sensors 10¹⁰ times more precise than the default: the UKF's P - K S Kᵀ cancels to
+    # round-off and loses positive definiteness; it is repaired and counted, the run
+    # completes. The EKF's Joseph form keeps P positive definite without repairs.
     sc = scenario("paper-high").replace(
-        t_end=1.0, sensors=SensorSuite(dvl=dvl(), gyro=gyro(sigma=1e-9)))
+        t_end=1.0, sensors=SensorSuite(dvl=dvl(sigma=1e-12), gyro=gyro(sigma=1e-12)))
     truth = simulate_truth(sc, 2, seed=4)
+    counts = {}
     for kind in ("ukf", "ekf2"):
         runs = run_estimator(make_estimator(kind, sc), truth)
         assert np.all(np.linalg.eigvalsh(runs.P)[..., 0] > 0)
         assert np.all(np.isfinite(runs.x))
         assert runs.failures.sum() == 0
+        counts[kind] = int(runs.repairs.sum())
+    assert counts["ukf"] >= 1
+    assert counts["ekf2"] == 0
 
 
 # -- input validation --------------------------------------------------------------------
@@ -386,3 +400,40 @@ def test_noise_covariance_used_by_filters_is_b_bT():
     ukf.predict_to(0.02)
     _, Q = van_loan(jacobian(sc.m0, sc.params), ukf.Qc, 0.02)
     np.testing.assert_allclose(ukf.Q, Q)
+
+
+# -- the benchmark entry points ------------------------------------------------------------
+
+def test_benchmark_runs_every_estimator_on_the_same_truth():
+    sc = scenario("thrust").replace(t_end=1.0)
+    truth = simulate_truth(sc, 3, seed=6)
+    res = benchmark(sc, n_runs=3, truth=truth, options={"enkf": {"n_members": 50}})
+    assert list(res.metrics) == list(ESTIMATORS)
+    d = res.as_dict()
+    json.dumps(d, allow_nan=False)  # JSON-ready, no NaN
+    assert d["n_runs"] == 3 and d["sensors"] == ["dvl", "gyro"]
+    # Same truth: the EKF's metrics equal a direct run on that truth set.
+    direct = evaluate(run_estimator(make_estimator("ekf2", sc), truth), truth)
+    np.testing.assert_array_equal(res.metrics["ekf2"].rmse, direct.rmse)
+    table = metrics_table(res).splitlines()
+    assert len(table) == 2 + len(ESTIMATORS) and table[2].startswith("| predictor |")
+    with pytest.raises(ValueError, match="unknown estimator"):
+        benchmark(sc, estimators=["ekf3"], truth=truth)
+
+
+def test_predictor_check_against_monte_carlo():
+    chk = predictor_check(scenario("paper-high"), [1.0, 4.0], n_paths=2000, seed=3)
+    assert np.max(np.abs(chk.mean_z)) < 4.5
+    assert np.all((chk.nees > chk.nees_lower) & (chk.nees < chk.nees_upper))
+    assert np.all(chk.rel_cov_error < 0.1)
+
+
+def test_bench_ukf_script_compares_the_same_model():
+    script = Path(__file__).resolve().parents[1] / "scripts" / "bench_ukf.py"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = runpy.run_path(str(script))["main"](["--steps", "3", "--repeats", "1", "--json"])
+    assert rc == 0
+    out = json.loads(buf.getvalue())
+    assert out["max_abs_diff_x"] == 0.0 and out["max_abs_diff_P"] == 0.0
+    assert out["sigma_points"] == 13 and out["speedup"] > 0

@@ -3,7 +3,9 @@
 All estimators share one interface (:class:`Estimator`: ``reset``, ``predict_to``,
 ``update``, attributes ``x``, ``P``) and run on the same truth paths
 (:func:`simulate_truth`) through :func:`run_estimator`; :func:`evaluate` turns the runs
-into the metrics. :func:`make_estimator` builds any of them by name for a scenario.
+into the metrics. :func:`make_estimator` builds any of them by name for a scenario;
+:func:`benchmark` does all of it for one scenario (what ``auv-gym bench estimators``
+calls), :func:`predictor_check` compares the predictor with Monte Carlo.
 
 ==============  ==========================================================================
 ``predictor``   the paper's moment predictor, eq. 5a/5b, no observations
@@ -16,9 +18,15 @@ into the metrics. :func:`make_estimator` builds any of them by name for a scenar
 
 from __future__ import annotations
 
-from typing import Any
-
 from auv_gym.estimators.base import Estimator, Innovation, innovation_stats
+from auv_gym.estimators.bench import (
+    ESTIMATORS,
+    BenchmarkResult,
+    benchmark,
+    make_estimator,
+    metrics_table,
+    predictor_check,
+)
 from auv_gym.estimators.ekf import ContinuousDiscreteEKF
 from auv_gym.estimators.ensemble import SDEEnsembleKF
 from auv_gym.estimators.metrics import (
@@ -38,34 +46,11 @@ from auv_gym.estimators.safety import repair_psd
 from auv_gym.estimators.truth import SCENARIOS, Scenario, TruthSet, scenario, simulate_truth
 from auv_gym.estimators.ukf import BatchedUKF, van_loan
 
-#: Estimator names accepted by :func:`make_estimator`, in report order.
-ESTIMATORS = ("predictor", "ekf2", "ekf1", "ukf", "enkf")
-
-
-def make_estimator(name: str, sc: Scenario, **options: Any) -> Estimator:
-    """Build the estimator ``name`` (one of :data:`ESTIMATORS`) for scenario ``sc``.
-
-    The estimator is told the scenario's true model (vehicle, noise, tau); ``options``
-    go to its constructor (e.g. ``n_members``, ``seed`` for ``enkf``).
-    """
-    args = (sc.params, sc.noise, sc.tau_array)
-    if name == "predictor":
-        return MomentPredictor(*args, **options)
-    if name == "ekf2":
-        return ContinuousDiscreteEKF(*args, second_order=True, **options)
-    if name == "ekf1":
-        return ContinuousDiscreteEKF(*args, second_order=False, **options)
-    if name == "ukf":
-        return BatchedUKF(*args, **options)
-    if name == "enkf":
-        return SDEEnsembleKF(*args, **options)
-    raise ValueError(f"unknown estimator {name!r}; known: {', '.join(ESTIMATORS)}")
-
-
 __all__ = [
     "ESTIMATORS",
     "SCENARIOS",
     "BatchedUKF",
+    "BenchmarkResult",
     "ConsistencyStats",
     "ContinuousDiscreteEKF",
     "Estimator",
@@ -78,12 +63,15 @@ __all__ = [
     "SDEEnsembleKF",
     "Scenario",
     "TruthSet",
+    "benchmark",
     "chi2_bounds",
     "consistency",
     "evaluate",
     "innovation_stats",
     "make_estimator",
+    "metrics_table",
     "nees",
+    "predictor_check",
     "predictor_vs_mc",
     "repair_psd",
     "rmse",
