@@ -6,10 +6,11 @@ normal variates inside the kernel, and accumulates the mean and covariance at th
 times without ever storing a path (streaming statistics).
 
 Reproducibility: chunk ``c`` always holds paths ``c*chunk .. c*chunk+chunk-1`` and draws
-from its own xoshiro256** generator, seeded from ``SeedSequence(seed, spawn_key=(c,))``
-by the caller; chunks are merged (Chan et al.'s pairwise update) in chunk order after the
-parallel loop. So results depend on (seed, n_paths, inputs) only, bit for bit: not on the
-number of threads, their scheduling, or how the caller splits chunks into blocks.
+from its own xoshiro256** generator, whose state the caller derives from the seed and
+``c`` alone (:func:`auv_gym.integrators.chunk_states`); chunks are merged (Chan et al.'s
+pairwise update) in chunk order after the parallel loop. So results depend on (seed,
+n_paths, inputs) only, bit for bit: not on the number of threads, their scheduling, or
+how the caller splits chunks into blocks.
 
 Random numbers: xoshiro256** (Blackman & Vigna 2018, reference C code transcribed) and the
 256-layer ziggurat of Marsaglia & Tsang (2000) for the normal law, laid out as numpy's
@@ -189,8 +190,13 @@ def draw_raw(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.uint64]:
 EM = 0
 SRA = 1
 _SQRT3 = math.sqrt(3.0)
-#: Steps whose normal variates are drawn in one go (a buffer of BLOCK_STEPS * 12 floats).
-BLOCK_STEPS = 64
+#: Paths integrated side by side (independent dependency chains: the arithmetic of one
+#: path hides the latency of the others). A chunk's last group may be partial; its
+#: missing lanes are integrated (copies of the group's first path) and discarded.
+LANES = 8
+#: Steps whose normal variates are drawn in one go: a buffer of
+#: BLOCK_STEPS * 12 * LANES floats (12 KiB, in L1).
+BLOCK_STEPS = 16
 
 
 @njit
@@ -204,43 +210,46 @@ def _fill(buf, n, st):  # type: ignore[no-untyped-def]
 
 @njit
 def _em_steps(y, n, h, z, u, c, g):  # type: ignore[no-untyped-def]
-    """n Euler–Maruyama steps of size h on the state y (6,) in place; z: 6n normals.
+    """n Euler–Maruyama steps of size h on the lanes y (6, LANES), in place.
 
+    z holds 6 * LANES normals per step, laid out [step][component][lane].
     x + a(x) h + g ⊙ ΔW with ΔW = √h ξ, in the operation order of integrators.em_step;
     the drift of eq. 2 (SPEC §1) in the operation order of dynamics.drift.
     """
-    y1, y2, y3, y4, y5, y6 = y[0], y[1], y[2], y[3], y[4], y[5]
     u1, u2, u3, u4, u5, u6 = u[0], u[1], u[2], u[3], u[4], u[5]
     c4, c5, c6 = c[0], c[1], c[2]
     g1, g2, g3, g4, g5, g6 = g[0], g[1], g[2], g[3], g[4], g[5]
     sh = math.sqrt(h)
+    L = LANES
     for j in range(n):
-        o = 6 * j
-        a1 = y2 * y6 - y3 * y5 + u1
-        a2 = y3 * y4 - y1 * y6 + u2
-        a3 = y1 * y5 - y2 * y4 + u3
-        a4 = c4 * y5 * y6 + u4
-        a5 = c5 * y4 * y6 + u5
-        a6 = c6 * y4 * y5 + u6
-        y1 = y1 + a1 * h + g1 * (sh * z[o])
-        y2 = y2 + a2 * h + g2 * (sh * z[o + 1])
-        y3 = y3 + a3 * h + g3 * (sh * z[o + 2])
-        y4 = y4 + a4 * h + g4 * (sh * z[o + 3])
-        y5 = y5 + a5 * h + g5 * (sh * z[o + 4])
-        y6 = y6 + a6 * h + g6 * (sh * z[o + 5])
-    y[0], y[1], y[2], y[3], y[4], y[5] = y1, y2, y3, y4, y5, y6
+        o = 6 * L * j
+        for l in range(L):
+            y1, y2, y3 = y[0, l], y[1, l], y[2, l]
+            y4, y5, y6 = y[3, l], y[4, l], y[5, l]
+            a1 = y2 * y6 - y3 * y5 + u1
+            a2 = y3 * y4 - y1 * y6 + u2
+            a3 = y1 * y5 - y2 * y4 + u3
+            a4 = c4 * y5 * y6 + u4
+            a5 = c5 * y4 * y6 + u5
+            a6 = c6 * y4 * y5 + u6
+            y[0, l] = y1 + a1 * h + g1 * (sh * z[o + l])
+            y[1, l] = y2 + a2 * h + g2 * (sh * z[o + L + l])
+            y[2, l] = y3 + a3 * h + g3 * (sh * z[o + 2 * L + l])
+            y[3, l] = y4 + a4 * h + g4 * (sh * z[o + 3 * L + l])
+            y[4, l] = y5 + a5 * h + g5 * (sh * z[o + 4 * L + l])
+            y[5, l] = y6 + a6 * h + g6 * (sh * z[o + 5 * L + l])
 
 
 @njit
 def _sra_steps(y, n, h, z, u, c, g):  # type: ignore[no-untyped-def]
-    """n SRA1 steps of size h on y (6,) in place; z: 12n normals (ξ then ζ per step).
+    """n SRA1 steps of size h on the lanes y (6, LANES), in place.
 
+    z holds 12 * LANES normals per step, [step][ξ1..ξ6, ζ1..ζ6][lane].
     ΔW = √h ξ, I10 = ½ h^{3/2} (ξ + ζ/√3) (see integrators.sra1_step);
     H2 = x + ¾ a(x) h + (3/2) g ⊙ I10 / h = x + ¾ h a(x) + ¾ √h g ⊙ (ξ + ζ/√3),
     x_new = x + (h/3) (a(x) + 2 a(H2)) + g ⊙ ΔW. Constant factors are folded (no
     division in the loop), so results agree with sra1_step to rounding, not bit for bit.
     """
-    y1, y2, y3, y4, y5, y6 = y[0], y[1], y[2], y[3], y[4], y[5]
     u1, u2, u3, u4, u5, u6 = u[0], u[1], u[2], u[3], u[4], u[5]
     c4, c5, c6 = c[0], c[1], c[2]
     sh = math.sqrt(h)
@@ -250,39 +259,46 @@ def _sra_steps(y, n, h, z, u, c, g):  # type: ignore[no-untyped-def]
     # g ⊙ ΔW = (g √h) ξ;  (3/2) g ⊙ I10 / h = (¾ √h g) (ξ + ζ/√3)
     d1, d2, d3, d4, d5, d6 = g[0] * sh, g[1] * sh, g[2] * sh, g[3] * sh, g[4] * sh, g[5] * sh
     f1, f2, f3, f4, f5, f6 = 0.75 * d1, 0.75 * d2, 0.75 * d3, 0.75 * d4, 0.75 * d5, 0.75 * d6
+    L = LANES
     for j in range(n):
-        o = 12 * j
-        a1 = y2 * y6 - y3 * y5 + u1
-        a2 = y3 * y4 - y1 * y6 + u2
-        a3 = y1 * y5 - y2 * y4 + u3
-        a4 = c4 * y5 * y6 + u4
-        a5 = c5 * y4 * y6 + u5
-        a6 = c6 * y4 * y5 + u6
-        h1 = y1 + w * a1 + f1 * (z[o] + z[o + 6] * r3)
-        h2 = y2 + w * a2 + f2 * (z[o + 1] + z[o + 7] * r3)
-        h3_ = y3 + w * a3 + f3 * (z[o + 2] + z[o + 8] * r3)
-        h4 = y4 + w * a4 + f4 * (z[o + 3] + z[o + 9] * r3)
-        h5 = y5 + w * a5 + f5 * (z[o + 4] + z[o + 10] * r3)
-        h6 = y6 + w * a6 + f6 * (z[o + 5] + z[o + 11] * r3)
-        b1 = h2 * h6 - h3_ * h5 + u1
-        b2 = h3_ * h4 - h1 * h6 + u2
-        b3 = h1 * h5 - h2 * h4 + u3
-        b4 = c4 * h5 * h6 + u4
-        b5 = c5 * h4 * h6 + u5
-        b6 = c6 * h4 * h5 + u6
-        y1 = y1 + h3 * (a1 + 2.0 * b1) + d1 * z[o]
-        y2 = y2 + h3 * (a2 + 2.0 * b2) + d2 * z[o + 1]
-        y3 = y3 + h3 * (a3 + 2.0 * b3) + d3 * z[o + 2]
-        y4 = y4 + h3 * (a4 + 2.0 * b4) + d4 * z[o + 3]
-        y5 = y5 + h3 * (a5 + 2.0 * b5) + d5 * z[o + 4]
-        y6 = y6 + h3 * (a6 + 2.0 * b6) + d6 * z[o + 5]
-    y[0], y[1], y[2], y[3], y[4], y[5] = y1, y2, y3, y4, y5, y6
+        o = 12 * L * j
+        for l in range(L):
+            y1, y2, y3 = y[0, l], y[1, l], y[2, l]
+            y4, y5, y6 = y[3, l], y[4, l], y[5, l]
+            z1, z2, z3 = z[o + l], z[o + L + l], z[o + 2 * L + l]
+            z4, z5, z6 = z[o + 3 * L + l], z[o + 4 * L + l], z[o + 5 * L + l]
+            e1, e2, e3 = z[o + 6 * L + l], z[o + 7 * L + l], z[o + 8 * L + l]
+            e4, e5, e6 = z[o + 9 * L + l], z[o + 10 * L + l], z[o + 11 * L + l]
+            a1 = y2 * y6 - y3 * y5 + u1
+            a2 = y3 * y4 - y1 * y6 + u2
+            a3 = y1 * y5 - y2 * y4 + u3
+            a4 = c4 * y5 * y6 + u4
+            a5 = c5 * y4 * y6 + u5
+            a6 = c6 * y4 * y5 + u6
+            k1 = y1 + w * a1 + f1 * (z1 + e1 * r3)
+            k2 = y2 + w * a2 + f2 * (z2 + e2 * r3)
+            k3 = y3 + w * a3 + f3 * (z3 + e3 * r3)
+            k4 = y4 + w * a4 + f4 * (z4 + e4 * r3)
+            k5 = y5 + w * a5 + f5 * (z5 + e5 * r3)
+            k6 = y6 + w * a6 + f6 * (z6 + e6 * r3)
+            b1 = k2 * k6 - k3 * k5 + u1
+            b2 = k3 * k4 - k1 * k6 + u2
+            b3 = k1 * k5 - k2 * k4 + u3
+            b4 = c4 * k5 * k6 + u4
+            b5 = c5 * k4 * k6 + u5
+            b6 = c6 * k4 * k5 + u6
+            y[0, l] = y1 + h3 * (a1 + 2.0 * b1) + d1 * z1
+            y[1, l] = y2 + h3 * (a2 + 2.0 * b2) + d2 * z2
+            y[2, l] = y3 + h3 * (a3 + 2.0 * b3) + d3 * z3
+            y[3, l] = y4 + h3 * (a4 + 2.0 * b4) + d4 * z4
+            y[4, l] = y5 + h3 * (a5 + 2.0 * b5) + d5 * z5
+            y[5, l] = y6 + h3 * (a6 + 2.0 * b6) + d6 * z6
 
 
 @njit
 def _steps(y, n, h, scheme, buf, st, u, c, g):  # type: ignore[no-untyped-def]
-    """n steps of size h on y, drawing the normals BLOCK_STEPS steps at a time."""
-    m = 6 if scheme == EM else 12
+    """n steps of size h on the lanes y, drawing the normals BLOCK_STEPS steps at a time."""
+    m = 6 * LANES if scheme == EM else 12 * LANES
     done = 0
     while done < n:
         nb = min(BLOCK_STEPS, n - done)
@@ -316,6 +332,9 @@ def run_chunks(
 ) -> None:
     """Integrate chunks ``c0 .. c0 + len(seeds) - 1`` and merge their statistics.
 
+    Within a chunk, paths go in groups of LANES integrated side by side; each group
+    draws its normals from the chunk's generator, in order.
+
     Args:
         x0: initial states, (1, 6) (shared) or (n_paths, 6).
         u: tau ⊙ (1/m, 1/m, 1/m, 1/Ix, 1/Iy, 1/Iz), the input part of the drift (6,).
@@ -327,7 +346,7 @@ def run_chunks(
         scheme: EM (0) or SRA (1).
         seeds: xoshiro256** states of the block's chunks, (n_block, 4).
         c0: index of the block's first chunk.
-        chunk: paths per chunk.
+        chunk: paths per chunk (a multiple of LANES).
         n_paths: total number of paths.
         record: store every path's state at every output time into ``out``.
         out: (T, n_paths, 6) if ``record``, else unused.
@@ -336,6 +355,7 @@ def run_chunks(
     """
     nb = seeds.shape[0]
     T = nsteps.shape[0]
+    L = LANES
     shared_x0 = x0.shape[0] == 1
     shift = np.zeros((nb, T, 6))
     s1 = np.zeros((nb, T, 6))
@@ -344,31 +364,35 @@ def run_chunks(
         p0 = (c0 + b) * chunk
         p1 = min(p0 + chunk, n_paths)
         st = seeds[b].copy()
-        buf = np.empty(12 * BLOCK_STEPS)
-        y = np.empty(6)
+        buf = np.empty(12 * L * BLOCK_STEPS)
+        y = np.empty((6, L))
         d = np.empty(6)
-        for p in range(p0, p1):
-            row = 0 if shared_x0 else p
-            for i in range(6):
-                y[i] = x0[row, i]
+        for q0 in range(p0, p1, L):
+            nl = min(L, p1 - q0)  # valid lanes of this group
+            for l in range(L):
+                row = 0 if shared_x0 else q0 + min(l, nl - 1)
+                for i in range(6):
+                    y[i, l] = x0[row, i]
             for k in range(T):
                 n = nsteps[k]
                 if n > 0:
                     _steps(y, n - 1, dt, scheme, buf, st, u, c, g)
                     _steps(y, 1, hlast[k], scheme, buf, st, u, c, g)
-                if record:
+                for l in range(nl):
+                    p = q0 + l
+                    if record:
+                        for i in range(6):
+                            out[k, p, i] = y[i, l]
+                    if p == p0:
+                        # Shift of this chunk's sums: its first path (no cancellation).
+                        for i in range(6):
+                            shift[b, k, i] = y[i, l]
                     for i in range(6):
-                        out[k, p, i] = y[i]
-                if p == p0:
-                    # Shift of this chunk's sums: its first path (avoids cancellation).
+                        d[i] = y[i, l] - shift[b, k, i]
                     for i in range(6):
-                        shift[b, k, i] = y[i]
-                for i in range(6):
-                    d[i] = y[i] - shift[b, k, i]
-                for i in range(6):
-                    s1[b, k, i] += d[i]
-                    for j in range(6):
-                        s2[b, k, i, j] += d[i] * d[j]
+                        s1[b, k, i] += d[i]
+                        for j in range(6):
+                            s2[b, k, i, j] += d[i] * d[j]
     # Merge the chunks in chunk order (Chan, Golub & LeVeque 1979): deterministic.
     delta = np.empty(6)
     for b in range(nb):

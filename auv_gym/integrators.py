@@ -268,6 +268,20 @@ def _progress_bar(enabled: bool, total: int, desc: str):  # type: ignore[no-unty
     return tqdm(total=total, desc=desc, unit="path", file=sys.stderr, leave=False)
 
 
+def chunk_states(entropy: int, n_chunks: int) -> npt.NDArray[np.uint64]:
+    """xoshiro256** states of the numba kernel's chunks, (n_chunks, 4) uint64.
+
+    Chunk c's state is words 4c .. 4c+3 of PCG64(SeedSequence(entropy)): a random
+    256-bit point of xoshiro's period 2²⁵⁶ - 1 per chunk (streams of any practical length
+    cannot overlap), a function of (entropy, c) only, so the first paths of a run do not
+    change when n_paths grows.
+    """
+    raw = np.random.PCG64(np.random.SeedSequence(entropy)).random_raw(4 * n_chunks)
+    states = np.ascontiguousarray(raw.reshape(n_chunks, 4), dtype=np.uint64)
+    states[np.all(states == 0, axis=1), 0] = 1  # the one forbidden state (p = 2⁻²⁵⁶)
+    return states
+
+
 def _run_numba(pb: _Problem, record: bool, progress: bool) -> tuple[Array, Array, Array]:
     """Fused kernel over blocks of chunks; returns (mean, m2, out)."""
     from auv_gym import _kernels
@@ -288,17 +302,14 @@ def _run_numba(pb: _Problem, record: bool, progress: bool) -> tuple[Array, Array
     mean = np.zeros((T, STATE_DIM))
     m2 = np.zeros((T, STATE_DIM, STATE_DIM))
     scheme = _kernels.EM if pb.scheme == "em" else _kernels.SRA
+    states = chunk_states(pb.entropy, n_chunks)
     bar = _progress_bar(progress, pb.n_paths, f"simulate ({pb.scheme}, numba)")
     try:
         for c0 in range(0, n_chunks, block):
             c1 = min(c0 + block, n_chunks)
-            seeds = np.array(
-                [np.random.SeedSequence(pb.entropy, spawn_key=(ci,)).generate_state(
-                    4, np.uint64) for ci in range(c0, c1)],
-                dtype=np.uint64,
-            )
-            _kernels.run_chunks(pb.x0, u, c, g, pb.nsteps, pb.hlast, pb.dt, scheme, seeds,
-                                c0, NUMBA_CHUNK, pb.n_paths, record, out, count, mean, m2)
+            _kernels.run_chunks(pb.x0, u, c, g, pb.nsteps, pb.hlast, pb.dt, scheme,
+                                states[c0:c1], c0, NUMBA_CHUNK, pb.n_paths, record, out,
+                                count, mean, m2)
             if bar is not None:
                 bar.update(min(c1 * NUMBA_CHUNK, pb.n_paths) - min(c0 * NUMBA_CHUNK,
                                                                     pb.n_paths))
