@@ -346,7 +346,7 @@ def run_chunks(
         scheme: EM (0) or SRA (1).
         seeds: xoshiro256** states of the block's chunks, (n_block, 4).
         c0: index of the block's first chunk.
-        chunk: paths per chunk (a multiple of LANES).
+        chunk: paths per chunk (any size; a multiple of LANES wastes no lane).
         n_paths: total number of paths.
         record: store every path's state at every output time into ``out``.
         out: (T, n_paths, 6) if ``record``, else unused.

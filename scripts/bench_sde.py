@@ -10,7 +10,8 @@ Prints path-steps per second at 10⁴ and 10⁵ paths, measured side by side in 
   streaming statistics included), for Euler–Maruyama and SRA1.
 
 Timings are warm: the kernel's JIT compile (or cache load) happens before and is shown
-separately. Each figure is the best of ``--repeat`` runs (the machine is shared).
+separately. Each figure is the best of ``--repeat`` runs by wall clock (the machine is
+shared); ``cpu/wall`` says how many cores that run kept busy.
 Memory: the peak of Python/numpy allocations during each run (tracemalloc; numba's own
 allocations inside the kernel are not traced, they are O(T) per chunk), and the
 process's maximum resident set size at the end (resource.getrusage).
@@ -67,18 +68,25 @@ def fast(scheme: str) -> Callable[[int, int], object]:
 
 
 def measure(fn: Callable[[int, int], object], n: int, steps: int,
-            repeat: int) -> tuple[float, float]:
-    """(best path-steps/s over ``repeat`` runs, peak traced MB of one run)."""
-    best = np.inf
+            repeat: int) -> tuple[float, float, float]:
+    """(best path-steps/s over ``repeat`` runs, its CPU/wall ratio, peak traced MB).
+
+    The CPU/wall ratio is the number of cores the run kept busy on average: about 1 for
+    the numpy loop, up to the numba thread count for the fast path, less when other
+    processes compete for the cores.
+    """
+    best, ratio = np.inf, 0.0
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn(n, steps)
-        best = min(best, time.perf_counter() - t0)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if wall < best:
+            best, ratio = wall, cpu / wall
     tracemalloc.start()
     fn(n, max(1, steps // 10))
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    return n * steps / best, peak / 2**20
+    return n * steps / best, ratio, peak / 2**20
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,8 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"numpy {np.__version__}, numba {numba.__version__}, numba threads = "
           f"{numba.get_num_threads()}; timings warm (first kernel calls incl. JIT "
           f"compile or cache load: {jit:.1f} s, excluded); best of {repeat}")
-    head = (f"{'paths':>7} {'steps':>6}  {'method':<22} {'path-steps/s':>13} "
-            f"{'vs numpy EM':>11} {'peak traced':>12}")
+    head = (f"{'paths':>7} {'steps':>6}  {'method':<20} {'path-steps/s':>13} "
+            f"{'vs numpy EM':>11} {'cpu/wall':>8} {'peak traced':>12}")
     print(head)
     print("-" * len(head))
     methods = [("numpy EM loop", numpy_em_loop), ("numpy SRA1 loop", numpy_sra_loop),
@@ -109,11 +117,11 @@ def main(argv: list[str] | None = None) -> int:
         steps = max(10, path_steps // n)
         base = None
         for name, fn in methods:
-            rate, peak = measure(fn, n, steps, repeat)
+            rate, cores, peak = measure(fn, n, steps, repeat)
             base = rate if base is None else base
             ratios[(n, name)] = rate / base
-            print(f"{n:>7} {steps:>6}  {name:<22} {rate:>13.3e} {rate / base:>10.2f}x "
-                  f"{peak:>9.1f} MB")
+            print(f"{n:>7} {steps:>6}  {name:<20} {rate:>13.3e} {rate / base:>10.2f}x "
+                  f"{cores:>8.2f} {peak:>9.1f} MB")
             sys.stdout.flush()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"max resident set size of this process: {rss:.0f} MB")
