@@ -1,7 +1,7 @@
 """``auv-gym evaluate``: run a policy on ``AUVStabilize-v0`` and report its metrics.
 
-    auv-gym evaluate --policy zero|lqr|fl --episodes N --seed S [--noise NOISE] [--obs MODE]
-                     [--json]
+    auv-gym evaluate --policy zero|lqr|fl|FILE.zip --episodes N --seed S [--noise NOISE]
+                     [--obs MODE] [--json]
 
 Episode k (k = 0 … N-1) is reset with seed S + k. The metrics (also in ``--help``):
 
@@ -22,7 +22,8 @@ presets, SPEC §1); ``force-proportional`` (relative coefficients 0.05 /√Hz on
 noise plus an Ornstein–Uhlenbeck disturbance with stationary std 10 % of ``tau_max``, i.e.
 2 N and 0.1 N·m, and correlation time 2 s: :data:`CORRELATED_DISTURBANCE`).
 
-Policies are looked up by :func:`load_policy`; a later extension adds saved RL models.
+Policies are looked up by :func:`load_policy`: the classical controllers by name, saved
+stable-baselines3 models (``--policy path/to/model.zip``) through :mod:`baselines.policy`.
 """
 
 from __future__ import annotations
@@ -55,18 +56,31 @@ class Policy(Protocol):
 def load_policy(name: str, env: Any) -> Policy:
     """The policy called ``name`` for ``env``.
 
-    Today: the classical controllers of :mod:`auv_gym.control` (``zero``, ``lqr``,
-    ``fl``), built from the env's configuration. Extension point: other values (e.g. the
-    path of a saved stable-baselines3 model) are to be recognised here.
+    The classical controllers of :mod:`auv_gym.control` (``zero``, ``lqr``, ``fl``), built
+    from the env's configuration, or the path of a saved stable-baselines3 model (a
+    ``.zip``, SAC or PPO, with its VecNormalize statistics beside it), loaded by
+    :func:`baselines.policy.load_sb3_policy` (deterministic actions; needs the ``rl`` extra).
 
     Raises:
-        ValueError: unknown policy name.
+        ValueError: unknown policy name, or a model file that cannot be loaded.
     """
     from auv_gym.control import CONTROLLERS, make_controller
 
     if name in CONTROLLERS:
         return make_controller(name, env)
-    raise ValueError(f"unknown policy {name!r}; known: {', '.join(CONTROLLERS)}")
+    if name.endswith(".zip") or "/" in name:
+        try:
+            from baselines.policy import load_sb3_policy
+        except ImportError as e:
+            raise ValueError(f"loading a saved model needs the 'rl' extra ({e})") from None
+        policy = load_sb3_policy(name)
+        obs_dim = env.observation_space.shape[-1]
+        if policy.obs_dim != obs_dim:
+            raise ValueError(f"{name} was trained on {policy.obs_dim}-D observations, the "
+                             f"env gives {obs_dim}-D ones (see --obs)")
+        return policy
+    raise ValueError(f"unknown policy {name!r}; known: {', '.join(CONTROLLERS)} or the "
+                     "path of a saved stable-baselines3 model (.zip)")
 
 
 def env_kwargs_for_noise(noise: str) -> dict[str, Any]:
@@ -156,9 +170,10 @@ def add_parser(subparsers: Any) -> None:
             "coefficients 0.05 on every axis."
         ),
     )
-    p.add_argument("--policy", required=True, metavar="zero|lqr|fl",
+    p.add_argument("--policy", required=True, metavar="zero|lqr|fl|FILE.zip",
                    help="the policy: a classical controller (zero action, LQR, feedback "
-                        "linearizing)")
+                        "linearizing) or a saved stable-baselines3 model, e.g. "
+                        "baselines/models/sac_auvstabilize.zip")
     p.add_argument("--episodes", default="10", metavar="N",
                    help="number of episodes, >= 2 (default 10)")
     p.add_argument("--seed", default="0", metavar="S",
