@@ -1,0 +1,110 @@
+"""``auv-gym train``: train a stable-baselines3 agent on ``AUVStabilize-v0``.
+
+    auv-gym train --algo sac|ppo [--timesteps N] [--seed S] [--noise NOISE] [--out DIR]
+                  [--hyperparams FILE] [--eval-freq N] [--eval-episodes N] [--threads N]
+                  [--no-progress] [--no-rerun]
+
+Thin: validates the options and calls :func:`baselines.train.train` (see there for what
+goes into ``DIR``: best and last models with their VecNormalize statistics,
+evaluations.npz, the learning curves in train.rrd, metadata.json). Needs the ``rl`` extra.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from typing import Any
+
+from auv_gym.cli import UsageError, positive_int
+
+
+def add_parser(subparsers: Any) -> None:
+    from auv_gym.commands.evaluate import NOISE_CHOICES
+
+    p = subparsers.add_parser(
+        "train",
+        help="train a SAC or PPO agent (stable-baselines3) on AUVStabilize-v0",
+        description="Train a stable-baselines3 agent on AUVStabilize-v0 with the "
+                    "zoo-style hyperparameters of baselines/hyperparams/<algo>.yml, "
+                    "periodic deterministic evaluation, and the best and last models "
+                    "saved with their normalization statistics into --out.",
+    )
+    p.add_argument("--algo", required=True, metavar="sac|ppo", help="the algorithm")
+    p.add_argument("--timesteps", default=None, metavar="N",
+                   help="environment steps (default: n_timesteps of the YAML)")
+    p.add_argument("--seed", default="0", metavar="S", help="seed of everything (default 0)")
+    p.add_argument("--noise", default="paper-high", metavar="|".join(NOISE_CHOICES),
+                   help="process noise of the training env (default paper-high, eq. 10)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output directory (default runs/<algo>-<seed>)")
+    p.add_argument("--hyperparams", default=None, metavar="FILE",
+                   help="zoo-style YAML keyed by env id (default "
+                        "baselines/hyperparams/<algo>.yml)")
+    p.add_argument("--eval-freq", default=None, metavar="N",
+                   help="timesteps between deterministic evaluations, 0 = none "
+                        "(default: the YAML's eval_freq)")
+    p.add_argument("--eval-episodes", default=None, metavar="N",
+                   help="episodes per evaluation (default: the YAML's n_eval_episodes)")
+    p.add_argument("--threads", default="1", metavar="N",
+                   help="torch threads (default 1: reproducible and fastest for small MLPs)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-rerun", action="store_true",
+                   help="do not write the learning curves to DIR/train.rrd")
+    p.set_defaults(run=run)
+
+
+def _nonneg_int(option: str, text: str | None) -> int | None:
+    if text is None:
+        return None
+    return positive_int(option, text, minimum=0)
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    """The command as parsed (what metadata.json records), options in a fixed order."""
+    parts = ["auv-gym", "train", "--algo", args.algo]
+    for opt, val in (("--timesteps", args.timesteps), ("--seed", args.seed),
+                     ("--noise", args.noise), ("--out", args.out),
+                     ("--hyperparams", args.hyperparams), ("--eval-freq", args.eval_freq),
+                     ("--eval-episodes", args.eval_episodes), ("--threads", args.threads)):
+        if val is not None:
+            parts += [opt, str(val)]
+    parts += [flag for flag, on in (("--no-progress", args.no_progress),
+                                    ("--no-rerun", args.no_rerun)) if on]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def run(args: argparse.Namespace) -> int:
+    from auv_gym.commands.evaluate import NOISE_CHOICES
+
+    if args.algo not in ("sac", "ppo"):
+        raise UsageError(f"--algo: expected sac or ppo, got {args.algo!r}")
+    timesteps = None if args.timesteps is None else positive_int("--timesteps", args.timesteps)
+    seed = positive_int("--seed", args.seed, minimum=0)
+    if args.noise not in NOISE_CHOICES:
+        raise UsageError(f"--noise: expected one of {', '.join(NOISE_CHOICES)}, "
+                         f"got {args.noise!r}")
+    eval_freq = _nonneg_int("--eval-freq", args.eval_freq)
+    eval_episodes = (None if args.eval_episodes is None
+                     else positive_int("--eval-episodes", args.eval_episodes))
+    threads = positive_int("--threads", args.threads)
+    try:
+        from baselines.train import load_hyperparams, train
+    except ImportError as e:  # stable-baselines3 / torch missing
+        raise UsageError(f"--algo: training needs the 'rl' extra ({e})") from None
+    try:
+        hp = load_hyperparams(args.algo, path=args.hyperparams)
+    except ValueError as e:
+        raise UsageError(f"--hyperparams: {e}") from None
+    command = _command_line(args)
+    res = train(args.algo, timesteps=timesteps, seed=seed, noise=args.noise, out=args.out,
+                hyperparams=hp, eval_freq=eval_freq, n_eval_episodes=eval_episodes,
+                progress=not args.no_progress, log_curves=not args.no_rerun,
+                torch_threads=threads, command=command)
+    meta = res.metadata
+    print(f"trained {args.algo} for {meta['timesteps']} steps in {meta['wall_time_s']:.1f} s "
+          f"-> {res.out}")
+    ev = meta.get("eval") or {}
+    if "best_mean_return" in ev:
+        print(f"best deterministic evaluation: mean return {ev['best_mean_return']:.3f} "
+              f"at step {ev['best_timestep']} ({ev['episodes']} episodes)")
+    return 0
