@@ -28,6 +28,7 @@ from auv_gym.estimators import (
     metrics_table,
     predictor_check,
     repair_psd,
+    rmse,
     run_estimator,
     run_filter,
     scenario,
@@ -77,15 +78,23 @@ def results(truths):
 @pytest.mark.parametrize("est", ["ekf2", "ukf"])
 def test_filters_are_consistent(results, sc_name, est):
     m = results[sc_name, est]
-    # ANEES at each step against chi2.ppf([.025, .975], 6N)/N (SPEC §6); the steps of one
-    # run are correlated (errors persist for seconds), so require most steps inside and the
-    # time-averaged ANEES inside the 99% per-step bounds.
+    # ANEES at each step against chi2.ppf([.025, .975], 6N)/N (SPEC §6). The steps of one
+    # run are strongly correlated (with this little process noise an error persists for
+    # seconds), so the share of steps inside is a coarse statistic of a few effective
+    # samples: require a majority. The sharp check is on the time-averaged ANEES: an
+    # average of correlated χ²(6N)/N variables is less spread than one of them, so it lies
+    # inside the per-step 99% bounds for a consistent filter.
     lo99, hi99 = chi2_bounds(6, N_RUNS, 0.99)
-    assert m.nees.fraction_inside >= 0.8, m.nees.as_dict()
+    assert m.nees.fraction_inside >= 0.6, m.nees.as_dict()
     assert lo99 < m.nees.mean < hi99, m.nees.as_dict()
     for sensor, c in m.nis.items():
-        lo, hi = chi2_bounds(c.dim, N_RUNS, 0.99)
-        assert c.fraction_inside >= 0.85, (sensor, c.as_dict())
+        # Innovations of a consistent filter are white: the K steps are independent, so
+        # the share inside is Binomial(K, 0.95)/K; allow 4 standard errors.
+        K = c.average.size
+        assert c.fraction_inside >= 0.95 - 4 * np.sqrt(0.95 * 0.05 / K), (sensor, c.as_dict())
+        # All N·K innovations together: their mean is χ²(dim·N·K)/(N·K); 99.9% bounds
+        # (4 such checks per filter; the tolerance is a few percent of dim).
+        lo, hi = chi2_bounds(c.dim, N_RUNS * K, 0.999)
         assert lo < c.mean < hi, (sensor, c.as_dict())
     assert m.repairs == 0 and m.failures == 0
 
@@ -262,18 +271,22 @@ def test_asynchronous_sensors_and_switching_one_off(truths):
     assert both.update_wall.size == 55 * T_END  # coinciding instants: two updates
     assert both.predict_wall.size == 50 * T_END  # one predict per distinct instant
     truth = truth.subset(8)
-    m_both = evaluate(run_estimator(est, truth), truth)
+    late = truth.times > T_END / 2  # after the transient of the prior
+    r_both = run_estimator(est, truth)
     gyro_only = SensorSuite(dvl=None, gyro=gyro())
-    m_gyro = evaluate(run_estimator(est, truth, sensors=gyro_only), truth)
-    assert set(m_gyro.nis) == {"gyro"}
-    assert m_gyro.nis["gyro"].average.size == 50 * T_END
-    # Without the DVL the velocities are only predicted: errors of the prior's size.
-    assert np.all(m_gyro.rmse[:3] > 3 * m_both.rmse[:3])
-    np.testing.assert_allclose(m_gyro.rmse[3:], m_both.rmse[3:], rtol=0.3)
+    r_gyro = run_estimator(est, truth, sensors=gyro_only)
     dvl_only = SensorSuite(dvl=dvl(), gyro=None)
-    m_dvl = evaluate(run_estimator(est, truth, sensors=dvl_only), truth)
+    r_dvl = run_estimator(est, truth, sensors=dvl_only)
+    err = {k: rmse(r.x[:, late], truth.states[:, late])[0]
+           for k, r in (("both", r_both), ("gyro", r_gyro), ("dvl", r_dvl))}
+    m_gyro, m_dvl = evaluate(r_gyro, truth), evaluate(r_dvl, truth)
+    assert set(m_gyro.nis) == {"gyro"} and m_gyro.nis["gyro"].average.size == 50 * T_END
     assert set(m_dvl.nis) == {"dvl"} and m_dvl.nis["dvl"].average.size == 5 * T_END
-    assert np.all(m_dvl.rmse[3:] > 3 * m_both.rmse[3:])
+    # Without the DVL the velocities are only predicted (errors of the prior's size);
+    # without the gyro the rates are. The other half of the state is barely affected.
+    assert np.all(err["gyro"][:3] > 5 * err["both"][:3])
+    np.testing.assert_allclose(err["gyro"][3:], err["both"][3:], rtol=0.2)
+    assert np.all(err["dvl"][3:] > 5 * err["both"][3:])
     lo, hi = chi2_bounds(6, 8, 0.99)
     for m in (m_gyro, m_dvl):
         assert lo < m.nees.mean < hi
