@@ -25,9 +25,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from auv_gym.dynamics import Array, VehicleParams
+from auv_gym.envs.rng import fill_row
+
+#: LLVM fast-math flags of the kernel: reassociation, FMA contraction, reciprocals and
+#: signed zeros, but no assumption that values are finite (a NaN must propagate so the
+#: env can detect it).
+FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
 
 SCHEME_EM = 0
 SCHEME_SRA = 1
@@ -63,12 +69,160 @@ def fill_standard_normal(rng, out):  # pragma: no cover - compiled
         out[i] = rng.standard_normal()
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _advance_row(
+    i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
+    ou_a, ou_b, has_dist, dist_mean, traj, record,
+):  # pragma: no cover - compiled
+    """Advance row i over one control step, in place (the arguments: see :func:`advance`)."""
+    sqrt_h = math.sqrt(h)
+    inv_sqrt3 = 1.0 / math.sqrt(3.0)
+    sra = scheme == SCHEME_SRA
+    col_eta = 0
+    if has_noise:
+        col_eta = 12 if sra else 6
+    c0, c1, c2 = c[0], c[1], c[2]
+    s0, s1, s2, s3, s4, s5 = (inv_scale[0], inv_scale[1], inv_scale[2], inv_scale[3],
+                              inv_scale[4], inv_scale[5])
+    half_h = 0.5 * h
+    h_third = h / 3.0
+    h_two_thirds = 2.0 * h / 3.0
+    h_34 = 0.75 * h
+    inv_n_sub = 1.0 / n_sub
+    # below this half-angle the quaternion exponential's Taylor series is exact to round-off
+    series_max2 = 0.05 * 0.05
+    # diffusion diagonal g and accelerations from the commanded forces (per row)
+    u0 = tau_cmd[i, 0] * s0
+    u1 = tau_cmd[i, 1] * s1
+    u2 = tau_cmd[i, 2] * s2
+    u3 = tau_cmd[i, 3] * s3
+    u4 = tau_cmd[i, 4] * s4
+    u5 = tau_cmd[i, 5] * s5
+    g0 = (g_add[0] + g_rel[0] * abs(u0)) * sqrt_h
+    g1 = (g_add[1] + g_rel[1] * abs(u1)) * sqrt_h
+    g2 = (g_add[2] + g_rel[2] * abs(u2)) * sqrt_h
+    g3 = (g_add[3] + g_rel[3] * abs(u3)) * sqrt_h
+    g4 = (g_add[4] + g_rel[4] * abs(u4)) * sqrt_h
+    g5 = (g_add[5] + g_rel[5] * abs(u5)) * sqrt_h
+    e0, e1, e2, e3, e4, e5 = u0, u1, u2, u3, u4, u5
+    for j in range(6):
+        dist_mean[i, j] = 0.0
+    x1, x2, x3, x4, x5, x6 = x[i, 0], x[i, 1], x[i, 2], x[i, 3], x[i, 4], x[i, 5]
+    if record:
+        for j in range(6):
+            traj[i, 0, j] = x[i, j]
+    qw, qx, qy, qz = pose[i, 3], pose[i, 4], pose[i, 5], pose[i, 6]
+    px, py, pz = pose[i, 0], pose[i, 1], pose[i, 2]
+    # R(q) v at the start of the substep (kinematics.rotate)
+    t0 = 2.0 * (qy * x3 - qz * x2)
+    t1 = 2.0 * (qz * x1 - qx * x3)
+    t2 = 2.0 * (qx * x2 - qy * x1)
+    r0 = x1 + qw * t0 + (qy * t2 - qz * t1)
+    r1 = x2 + qw * t1 + (qz * t0 - qx * t2)
+    r2 = x3 + qw * t2 + (qx * t1 - qy * t0)
+    for s in range(n_sub):
+        if has_dist:
+            # tau = tau_cmd + d, the disturbance held over the substep
+            d0, d1, d2 = dist[i, 0], dist[i, 1], dist[i, 2]
+            d3, d4, d5 = dist[i, 3], dist[i, 4], dist[i, 5]
+            dist_mean[i, 0] += d0 * inv_n_sub
+            dist_mean[i, 1] += d1 * inv_n_sub
+            dist_mean[i, 2] += d2 * inv_n_sub
+            dist_mean[i, 3] += d3 * inv_n_sub
+            dist_mean[i, 4] += d4 * inv_n_sub
+            dist_mean[i, 5] += d5 * inv_n_sub
+            e0, e1, e2 = u0 + d0 * s0, u1 + d1 * s1, u2 + d2 * s2
+            e3, e4, e5 = u3 + d3 * s3, u4 + d4 * s4, u5 + d5 * s5
+        # --- SDE substep (eq. 3): drift a(x, tau) of eq. 2 ---
+        a1 = e0 + x2 * x6 - x3 * x5
+        a2 = e1 + x3 * x4 - x1 * x6
+        a3 = e2 + x1 * x5 - x2 * x4
+        a4 = e3 + c0 * x5 * x6
+        a5 = e4 + c1 * x4 * x6
+        a6 = e5 + c2 * x4 * x5
+        if has_noise:
+            w0, w1, w2 = g0 * z[i, s, 0], g1 * z[i, s, 1], g2 * z[i, s, 2]
+            w3, w4, w5 = g3 * z[i, s, 3], g4 * z[i, s, 4], g5 * z[i, s, 5]
+        else:
+            w0 = w1 = w2 = w3 = w4 = w5 = 0.0
+        if sra:
+            # Rößler SRA1 (integrators.sra1_step): H2 = x + 3/4 a h + 3/2 g I10 / h
+            y1, y2, y3 = x1 + h_34 * a1, x2 + h_34 * a2, x3 + h_34 * a3
+            y4, y5, y6 = x4 + h_34 * a4, x5 + h_34 * a5, x6 + h_34 * a6
+            if has_noise:
+                # g √h (ξ + ζ/√3) · 3/4 = 3/2 g I10 / h
+                y1 += 0.75 * (w0 + g0 * z[i, s, 6] * inv_sqrt3)
+                y2 += 0.75 * (w1 + g1 * z[i, s, 7] * inv_sqrt3)
+                y3 += 0.75 * (w2 + g2 * z[i, s, 8] * inv_sqrt3)
+                y4 += 0.75 * (w3 + g3 * z[i, s, 9] * inv_sqrt3)
+                y5 += 0.75 * (w4 + g4 * z[i, s, 10] * inv_sqrt3)
+                y6 += 0.75 * (w5 + g5 * z[i, s, 11] * inv_sqrt3)
+            b1 = e0 + y2 * y6 - y3 * y5
+            b2 = e1 + y3 * y4 - y1 * y6
+            b3 = e2 + y1 * y5 - y2 * y4
+            b4 = e3 + c0 * y5 * y6
+            b5 = e4 + c1 * y4 * y6
+            b6 = e5 + c2 * y4 * y5
+            n1 = x1 + (h_third * a1 + h_two_thirds * b1) + w0
+            n2 = x2 + (h_third * a2 + h_two_thirds * b2) + w1
+            n3 = x3 + (h_third * a3 + h_two_thirds * b3) + w2
+            n4 = x4 + (h_third * a4 + h_two_thirds * b4) + w3
+            n5 = x5 + (h_third * a5 + h_two_thirds * b5) + w4
+            n6 = x6 + (h_third * a6 + h_two_thirds * b6) + w5
+        else:
+            # Euler–Maruyama (integrators.em_step)
+            n1, n2, n3 = x1 + a1 * h + w0, x2 + a2 * h + w1, x3 + a3 * h + w2
+            n4, n5, n6 = x4 + a4 * h + w3, x5 + a5 * h + w4, x6 + a6 * h + w5
+        # --- pose kinematics (kinematics.pose_substep) ---
+        wx, wy, wz = 0.5 * (x4 + n4), 0.5 * (x5 + n5), 0.5 * (x6 + n6)
+        x1, x2, x3, x4, x5, x6 = n1, n2, n3, n4, n5, n6
+        # exp(½ ω̄ h) = (cos φ, sin φ ω̄/|ω̄|), φ = |ω̄| h / 2
+        phi2 = half_h * half_h * (wx * wx + wy * wy + wz * wz)
+        if phi2 < series_max2:
+            # Taylor series; truncation error < φ⁸/8! < 1e-15 φ² for φ < 0.05
+            dw = 1.0 - phi2 * (0.5 - phi2 * (1.0 / 24.0 - phi2 * (1.0 / 720.0)))
+            k = half_h * (1.0 - phi2 * (1.0 / 6.0 - phi2 * (1.0 / 120.0
+                                                           - phi2 * (1.0 / 5040.0))))
+        else:
+            phi = math.sqrt(phi2)
+            dw = math.cos(phi)
+            k = half_h * math.sin(phi) / phi
+        ex, ey, ez = k * wx, k * wy, k * wz
+        nw = qw * dw - qx * ex - qy * ey - qz * ez
+        nx = qw * ex + qx * dw + qy * ez - qz * ey
+        ny = qw * ey - qx * ez + qy * dw + qz * ex
+        nz = qw * ez + qx * ey - qy * ex + qz * dw
+        # renormalise: |q|² = 1 + ε, ε at round-off level; 1/√(1+ε) = 1 - ε/2 + O(ε²)
+        qn = 0.5 * (3.0 - (nw * nw + nx * nx + ny * ny + nz * nz))
+        qw, qx, qy, qz = nw * qn, nx * qn, ny * qn, nz * qn
+        t0 = 2.0 * (qy * x3 - qz * x2)
+        t1 = 2.0 * (qz * x1 - qx * x3)
+        t2 = 2.0 * (qx * x2 - qy * x1)
+        m0 = x1 + qw * t0 + (qy * t2 - qz * t1)
+        m1 = x2 + qw * t1 + (qz * t0 - qx * t2)
+        m2 = x3 + qw * t2 + (qx * t1 - qy * t0)
+        px += half_h * (r0 + m0)
+        py += half_h * (r1 + m1)
+        pz += half_h * (r2 + m2)
+        r0, r1, r2 = m0, m1, m2
+        # --- OU disturbance, exact step (disturbances.OUDisturbance.step) ---
+        if has_dist:
+            for j in range(6):
+                dist[i, j] = ou_a[j] * dist[i, j] + ou_b[j] * z[i, s, col_eta + j]
+        if record:
+            traj[i, s + 1, 0], traj[i, s + 1, 1], traj[i, s + 1, 2] = x1, x2, x3
+            traj[i, s + 1, 3], traj[i, s + 1, 4], traj[i, s + 1, 5] = x4, x5, x6
+    x[i, 0], x[i, 1], x[i, 2], x[i, 3], x[i, 4], x[i, 5] = x1, x2, x3, x4, x5, x6
+    pose[i, 0], pose[i, 1], pose[i, 2] = px, py, pz
+    pose[i, 3], pose[i, 4], pose[i, 5], pose[i, 6] = qw, qx, qy, qz
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def advance(
     x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
     ou_a, ou_b, has_dist, dist_mean, traj, record,
 ):  # pragma: no cover - compiled
-    """Advance every row over one control step, in place.
+    """Advance every row over one control step, in place (serial; used by the single env).
 
     Args:
         x: states (N, 6), updated.
@@ -86,145 +240,40 @@ def advance(
         dist_mean: (N, 6) output, the disturbance averaged over the substeps.
         traj: (N, n_sub + 1, 6) output of the states at the substep boundaries, if record.
     """
-    n = x.shape[0]
-    sqrt_h = math.sqrt(h)
-    inv_sqrt3 = 1.0 / math.sqrt(3.0)
-    sra = scheme == SCHEME_SRA
-    col_eta = 0
-    if has_noise:
-        col_eta = 12 if sra else 6
-    c0, c1, c2 = c[0], c[1], c[2]
-    s0, s1, s2, s3, s4, s5 = (inv_scale[0], inv_scale[1], inv_scale[2], inv_scale[3],
-                              inv_scale[4], inv_scale[5])
-    half_h = 0.5 * h
-    h_third = h / 3.0
-    h_two_thirds = 2.0 * h / 3.0
-    h_34 = 0.75 * h
-    inv_n_sub = 1.0 / n_sub
-    # below this half-angle the quaternion exponential's Taylor series is exact to round-off
-    series_max2 = 0.05 * 0.05
-    for i in range(n):
-        # diffusion diagonal g and accelerations from the commanded forces (per row)
-        u0 = tau_cmd[i, 0] * s0
-        u1 = tau_cmd[i, 1] * s1
-        u2 = tau_cmd[i, 2] * s2
-        u3 = tau_cmd[i, 3] * s3
-        u4 = tau_cmd[i, 4] * s4
-        u5 = tau_cmd[i, 5] * s5
-        g0 = (g_add[0] + g_rel[0] * abs(u0)) * sqrt_h
-        g1 = (g_add[1] + g_rel[1] * abs(u1)) * sqrt_h
-        g2 = (g_add[2] + g_rel[2] * abs(u2)) * sqrt_h
-        g3 = (g_add[3] + g_rel[3] * abs(u3)) * sqrt_h
-        g4 = (g_add[4] + g_rel[4] * abs(u4)) * sqrt_h
-        g5 = (g_add[5] + g_rel[5] * abs(u5)) * sqrt_h
-        e0, e1, e2, e3, e4, e5 = u0, u1, u2, u3, u4, u5
-        for j in range(6):
-            dist_mean[i, j] = 0.0
-        x1, x2, x3, x4, x5, x6 = x[i, 0], x[i, 1], x[i, 2], x[i, 3], x[i, 4], x[i, 5]
-        if record:
-            for j in range(6):
-                traj[i, 0, j] = x[i, j]
-        qw, qx, qy, qz = pose[i, 3], pose[i, 4], pose[i, 5], pose[i, 6]
-        px, py, pz = pose[i, 0], pose[i, 1], pose[i, 2]
-        # R(q) v at the start of the substep (kinematics.rotate)
-        t0 = 2.0 * (qy * x3 - qz * x2)
-        t1 = 2.0 * (qz * x1 - qx * x3)
-        t2 = 2.0 * (qx * x2 - qy * x1)
-        r0 = x1 + qw * t0 + (qy * t2 - qz * t1)
-        r1 = x2 + qw * t1 + (qz * t0 - qx * t2)
-        r2 = x3 + qw * t2 + (qx * t1 - qy * t0)
-        for s in range(n_sub):
-            if has_dist:
-                # tau = tau_cmd + d, the disturbance held over the substep
-                d0, d1, d2 = dist[i, 0], dist[i, 1], dist[i, 2]
-                d3, d4, d5 = dist[i, 3], dist[i, 4], dist[i, 5]
-                dist_mean[i, 0] += d0 * inv_n_sub
-                dist_mean[i, 1] += d1 * inv_n_sub
-                dist_mean[i, 2] += d2 * inv_n_sub
-                dist_mean[i, 3] += d3 * inv_n_sub
-                dist_mean[i, 4] += d4 * inv_n_sub
-                dist_mean[i, 5] += d5 * inv_n_sub
-                e0, e1, e2 = u0 + d0 * s0, u1 + d1 * s1, u2 + d2 * s2
-                e3, e4, e5 = u3 + d3 * s3, u4 + d4 * s4, u5 + d5 * s5
-            # --- SDE substep (eq. 3): drift a(x, tau) of eq. 2 ---
-            a1 = e0 + x2 * x6 - x3 * x5
-            a2 = e1 + x3 * x4 - x1 * x6
-            a3 = e2 + x1 * x5 - x2 * x4
-            a4 = e3 + c0 * x5 * x6
-            a5 = e4 + c1 * x4 * x6
-            a6 = e5 + c2 * x4 * x5
-            if has_noise:
-                w0, w1, w2 = g0 * z[i, s, 0], g1 * z[i, s, 1], g2 * z[i, s, 2]
-                w3, w4, w5 = g3 * z[i, s, 3], g4 * z[i, s, 4], g5 * z[i, s, 5]
-            else:
-                w0 = w1 = w2 = w3 = w4 = w5 = 0.0
-            if sra:
-                # Rößler SRA1 (integrators.sra1_step): H2 = x + 3/4 a h + 3/2 g I10 / h
-                y1, y2, y3 = x1 + h_34 * a1, x2 + h_34 * a2, x3 + h_34 * a3
-                y4, y5, y6 = x4 + h_34 * a4, x5 + h_34 * a5, x6 + h_34 * a6
-                if has_noise:
-                    # g √h (ξ + ζ/√3) · 3/4 = 3/2 g I10 / h
-                    y1 += 0.75 * (w0 + g0 * z[i, s, 6] * inv_sqrt3)
-                    y2 += 0.75 * (w1 + g1 * z[i, s, 7] * inv_sqrt3)
-                    y3 += 0.75 * (w2 + g2 * z[i, s, 8] * inv_sqrt3)
-                    y4 += 0.75 * (w3 + g3 * z[i, s, 9] * inv_sqrt3)
-                    y5 += 0.75 * (w4 + g4 * z[i, s, 10] * inv_sqrt3)
-                    y6 += 0.75 * (w5 + g5 * z[i, s, 11] * inv_sqrt3)
-                b1 = e0 + y2 * y6 - y3 * y5
-                b2 = e1 + y3 * y4 - y1 * y6
-                b3 = e2 + y1 * y5 - y2 * y4
-                b4 = e3 + c0 * y5 * y6
-                b5 = e4 + c1 * y4 * y6
-                b6 = e5 + c2 * y4 * y5
-                n1 = x1 + (h_third * a1 + h_two_thirds * b1) + w0
-                n2 = x2 + (h_third * a2 + h_two_thirds * b2) + w1
-                n3 = x3 + (h_third * a3 + h_two_thirds * b3) + w2
-                n4 = x4 + (h_third * a4 + h_two_thirds * b4) + w3
-                n5 = x5 + (h_third * a5 + h_two_thirds * b5) + w4
-                n6 = x6 + (h_third * a6 + h_two_thirds * b6) + w5
-            else:
-                # Euler–Maruyama (integrators.em_step)
-                n1, n2, n3 = x1 + a1 * h + w0, x2 + a2 * h + w1, x3 + a3 * h + w2
-                n4, n5, n6 = x4 + a4 * h + w3, x5 + a5 * h + w4, x6 + a6 * h + w5
-            # --- pose kinematics (kinematics.pose_substep) ---
-            wx, wy, wz = 0.5 * (x4 + n4), 0.5 * (x5 + n5), 0.5 * (x6 + n6)
-            x1, x2, x3, x4, x5, x6 = n1, n2, n3, n4, n5, n6
-            # exp(½ ω̄ h) = (cos φ, sin φ ω̄/|ω̄|), φ = |ω̄| h / 2
-            phi2 = half_h * half_h * (wx * wx + wy * wy + wz * wz)
-            if phi2 < series_max2:
-                # Taylor series; truncation error < φ⁸/8! < 1e-15 φ² for φ < 0.05
-                dw = 1.0 - phi2 * (0.5 - phi2 * (1.0 / 24.0 - phi2 * (1.0 / 720.0)))
-                k = half_h * (1.0 - phi2 * (1.0 / 6.0 - phi2 * (1.0 / 120.0
-                                                               - phi2 * (1.0 / 5040.0))))
-            else:
-                phi = math.sqrt(phi2)
-                dw = math.cos(phi)
-                k = half_h * math.sin(phi) / phi
-            ex, ey, ez = k * wx, k * wy, k * wz
-            nw = qw * dw - qx * ex - qy * ey - qz * ez
-            nx = qw * ex + qx * dw + qy * ez - qz * ey
-            ny = qw * ey - qx * ez + qy * dw + qz * ex
-            nz = qw * ez + qx * ey - qy * ex + qz * dw
-            # renormalise: |q|² = 1 + ε, ε at round-off level; 1/√(1+ε) = 1 - ε/2 + O(ε²)
-            qn = 0.5 * (3.0 - (nw * nw + nx * nx + ny * ny + nz * nz))
-            qw, qx, qy, qz = nw * qn, nx * qn, ny * qn, nz * qn
-            t0 = 2.0 * (qy * x3 - qz * x2)
-            t1 = 2.0 * (qz * x1 - qx * x3)
-            t2 = 2.0 * (qx * x2 - qy * x1)
-            m0 = x1 + qw * t0 + (qy * t2 - qz * t1)
-            m1 = x2 + qw * t1 + (qz * t0 - qx * t2)
-            m2 = x3 + qw * t2 + (qx * t1 - qy * t0)
-            px += half_h * (r0 + m0)
-            py += half_h * (r1 + m1)
-            pz += half_h * (r2 + m2)
-            r0, r1, r2 = m0, m1, m2
-            # --- OU disturbance, exact step (disturbances.OUDisturbance.step) ---
-            if has_dist:
-                for j in range(6):
-                    dist[i, j] = ou_a[j] * dist[i, j] + ou_b[j] * z[i, s, col_eta + j]
-            if record:
-                traj[i, s + 1, 0], traj[i, s + 1, 1], traj[i, s + 1, 2] = x1, x2, x3
-                traj[i, s + 1, 3], traj[i, s + 1, 4], traj[i, s + 1, 5] = x4, x5, x6
-        x[i, 0], x[i, 1], x[i, 2], x[i, 3], x[i, 4], x[i, 5] = x1, x2, x3, x4, x5, x6
-        pose[i, 0], pose[i, 1], pose[i, 2] = px, py, pz
-        pose[i, 3], pose[i, 4], pose[i, 5], pose[i, 6] = qw, qx, qy, qz
+    for i in range(x.shape[0]):
+        _advance_row(i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel,
+                     scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def advance_streams(
+    x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
+    ou_a, ou_b, has_dist, dist_mean, traj, record, streams, ki, wi, fi,
+):  # pragma: no cover - compiled
+    """:func:`advance`, each row first filling its z[i] from its own random stream.
+
+    Used by the vector env: ``streams`` (N, 4) uint64 are the per-row xoshiro256** states
+    of :mod:`auv_gym.envs.rng` (updated), ``ki, wi, fi`` its ziggurat tables. Row i's
+    result depends only on row i's inputs and stream.
+    """
+    for i in range(x.shape[0]):
+        fill_row(streams, i, z[i], ki, wi, fi)
+        _advance_row(i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel,
+                     scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record)
+
+
+@njit(cache=True, fastmath=FASTMATH, parallel=True)
+def advance_streams_parallel(
+    x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
+    ou_a, ou_b, has_dist, dist_mean, traj, record, streams, ki, wi, fi,
+):  # pragma: no cover - compiled
+    """:func:`advance_streams` with rows in parallel threads (numba ``prange``).
+
+    Bitwise equal to the serial version (rows are independent); worth it only on cores
+    that are otherwise idle: under contention the thread pool's synchronization costs
+    more than it saves.
+    """
+    for i in prange(x.shape[0]):
+        fill_row(streams, i, z[i], ki, wi, fi)
+        _advance_row(i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel,
+                     scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record)

@@ -3,26 +3,74 @@
 ``gymnasium.make_vec("AUVStabilize-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 builds :class:`AUVStabilizeVectorEnv`. Its rows are N independent copies of the task of
 :class:`~auv_gym.envs.stabilize.AUVStabilizeEnv` (same configuration keywords, same
-dynamics kernel :func:`auv_gym.envs.kernel.advance`, same reward and termination), advanced
-together in one compiled loop, with one ``np.random.Generator`` (``self.np_random``) for
-the whole batch. Rows are therefore statistically, not bitwise, equal to single envs.
+per-row dynamics kernel of :mod:`auv_gym.envs.kernel`, same reward and termination),
+advanced together in one compiled loop (:func:`~auv_gym.envs.kernel.advance_streams`;
+optionally in parallel threads).
+
+Randomness: ``reset(seed=...)`` seeds ``self.np_random``, which draws the initial states,
+the disturbance's start, the sensors' first noise and, at every ``reset()``, one
+xoshiro256** stream per row (:mod:`auv_gym.envs.rng`); each row's SDE, OU and sensor
+normals come from its own stream (which continues across autoresets), so results do not
+depend on the thread schedule. Rows are statistically, not bitwise, equal to single envs
+(which draw from their own ``np_random``).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from numba import njit
 
 from auv_gym.dynamics import STATE_DIM, Array
 from auv_gym.envs.config import StabilizeConfig, parse_x0
-from auv_gym.envs.kernel import advance, fill_standard_normal
+from auv_gym.envs.kernel import advance_streams, advance_streams_parallel
 from auv_gym.envs.kinematics import IDENTITY_QUATERNION
+from auv_gym.envs.rng import FI, KI, WI, fill_rows, seed_streams
 from auv_gym.envs.sensing import HeldSensors
 from auv_gym.envs.stabilize import action_space, observation_bounds, observation_space
+
+
+@njit(cache=True)
+def _prepare_actions(a, skip, tau_max, clipped, tau):  # pragma: no cover - compiled
+    """Clip actions to [-1, 1] and scale by tau_max (rows in skip get 0); -1 if all finite,
+    else the first row with a NaN or inf (then nothing is written)."""
+    n = a.shape[0]
+    for i in range(n):
+        if not skip[i]:
+            for j in range(6):
+                if not math.isfinite(a[i, j]):
+                    return i
+    for i in range(n):
+        for j in range(6):
+            v = 0.0 if skip[i] else min(1.0, max(-1.0, a[i, j]))
+            clipped[i, j] = v
+            tau[i, j] = v * tau_max[j]
+    return -1
+
+
+@njit(cache=True)
+def _task_outputs(x, a, weights, action_weight, max_speed2, max_rate2, reward,
+                  terminated):  # pragma: no cover - compiled
+    """Reward -(Σ w x² + λ|a|²) and lost control per row; False if any state is not finite."""
+    finite = True
+    for i in range(x.shape[0]):
+        speed2 = x[i, 0] * x[i, 0] + x[i, 1] * x[i, 1] + x[i, 2] * x[i, 2]
+        rate2 = x[i, 3] * x[i, 3] + x[i, 4] * x[i, 4] + x[i, 5] * x[i, 5]
+        if not (math.isfinite(speed2) and math.isfinite(rate2)):
+            finite = False
+        terminated[i] = speed2 > max_speed2 or rate2 > max_rate2
+        cost = 0.0
+        act = 0.0
+        for j in range(6):
+            cost += weights[j] * x[i, j] * x[i, j]
+            act += a[i, j] * a[i, j]
+        reward[i] = -(cost + action_weight * act)
+    return finite
 
 
 class AUVStabilizeVectorEnv(VectorEnv):
@@ -48,6 +96,8 @@ class AUVStabilizeVectorEnv(VectorEnv):
         num_envs: number of rows N >= 1.
         max_episode_steps: horizon in control steps, or None.
         render_mode: must be None.
+        parallel: step the rows in parallel threads (``NUMBA_NUM_THREADS`` of them); the
+            results are identical. Off by default: it pays only on otherwise idle cores.
         **kwargs: the configuration of the single env (see its docstring).
     """
 
@@ -58,7 +108,8 @@ class AUVStabilizeVectorEnv(VectorEnv):
     }
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 300,
-                 render_mode: str | None = None, **kwargs: Any) -> None:
+                 render_mode: str | None = None, parallel: bool = False,
+                 **kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
                 or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -71,7 +122,11 @@ class AUVStabilizeVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (no render modes yet), got "
                              f"{render_mode!r}")
+        if not isinstance(parallel, bool):
+            raise ValueError(f"parallel must be True or False, got {parallel!r}")
         self.render_mode = render_mode
+        self.parallel = parallel
+        self._advance = advance_streams_parallel if parallel else advance_streams
         self.num_envs = n = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.config = cfg = StabilizeConfig.from_kwargs(**kwargs)
@@ -85,9 +140,17 @@ class AUVStabilizeVectorEnv(VectorEnv):
         self._sensor_mode = cfg.obs_mode == "sensors"
         k = cfg.normals_per_substep
         self._z_shape = (n, cfg.substeps, k)
-        self._n_kernel = n * cfg.substeps * k
-        self._n_sensor = n * STATE_DIM if self._sensor_mode else 0
-        self._z = np.empty(self._n_kernel + self._n_sensor)
+        self._z = np.empty(self._z_shape)
+        self._a = np.zeros((n, STATE_DIM))
+        self._no_skip = np.zeros(n, dtype=bool)
+        self._inv_scale, self._c = cfg.array("inv_scale"), cfg.array("c")
+        self._g_add, self._g_rel = cfg.array("g_add"), cfg.array("g_rel")
+        self._ou_a, self._ou_b = cfg.array("ou_a"), cfg.array("ou_b")
+        self._tau_max, self._weights = cfg.array("tau_max"), cfg.array("weights")
+        self._scheme, self._has_noise = cfg.scheme_id, cfg.has_noise
+        self._has_dist = cfg.has_disturbance
+        self._z_sensor = np.empty((n, STATE_DIM))
+        self._streams = np.zeros((n, 4), dtype=np.uint64)
 
         self._x = np.zeros((n, STATE_DIM))
         self._pose = np.zeros((n, 7))
@@ -129,6 +192,7 @@ class AUVStabilizeVectorEnv(VectorEnv):
             x0 = parse_x0(x0, cfg.max_speed, cfg.max_angular_rate, rows=self.num_envs)
             if x0.ndim == 2:
                 x0 = x0[mask]
+        self._streams[mask] = seed_streams(self.np_random, int(mask.sum()))
         self.reset_rows(mask, x0)
         self._prev_done[mask] = False
         self._ready = True
@@ -192,41 +256,32 @@ class AUVStabilizeVectorEnv(VectorEnv):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, STATE_DIM):
             raise ValueError(f"actions must have shape ({self.num_envs}, 6), got {a.shape}")
-        finite = np.isfinite(a).all(axis=1)
-        if skip is not None:
-            finite |= skip
-            a = np.where(skip[:, None], 0.0, a)
-        if not finite.all():
-            bad = np.flatnonzero(~finite)
-            raise ValueError(f"actions must be finite (no NaN or inf); rows {bad.tolist()[:10]}")
-        a = np.clip(a, -1.0, 1.0)
-        np.multiply(a, cfg.array("tau_max"), out=self._tau)
-        n_k = self._n_kernel
-        z = self._z
-        fill_standard_normal(self.np_random, z)  # == self.np_random.standard_normal(z.size)
-        advance(
-            self._x, self._pose, self._dist, self._tau, z[:n_k].reshape(self._z_shape), cfg.h,
-            cfg.substeps, cfg.array("inv_scale"), cfg.array("c"), cfg.array("g_add"),
-            cfg.array("g_rel"), cfg.scheme_id, cfg.has_noise, cfg.array("ou_a"),
-            cfg.array("ou_b"), cfg.has_disturbance, self._dist_mean, self._traj,
-            self._sensor_mode,
+        skip_rows = self._no_skip if skip is None else skip
+        clipped = self._a
+        bad = _prepare_actions(a, skip_rows, self._tau_max, clipped, self._tau)
+        if bad >= 0:
+            raise ValueError(f"actions must be finite (no NaN or inf); row {bad} is "
+                             f"{a[bad].tolist()}")
+        self._advance(
+            self._x, self._pose, self._dist, self._tau, self._z, cfg.h, cfg.substeps,
+            self._inv_scale, self._c, self._g_add, self._g_rel, self._scheme, self._has_noise,
+            self._ou_a, self._ou_b, self._has_dist, self._dist_mean, self._traj,
+            self._sensor_mode, self._streams, KI, WI, FI,
         )
         if self._sensor_mode:
-            self._sensors.update(self._steps, self._traj, z[n_k:].reshape(self.num_envs, -1))
+            fill_rows(self._streams, self._z_sensor, KI, WI, FI)
+            self._sensors.update(self._steps, self._traj, self._z_sensor)
         self._steps += 1
-        x = self._x
-        if not np.isfinite(x).all():
+        reward = np.empty(self.num_envs)
+        terminated = np.empty(self.num_envs, dtype=bool)
+        if not _task_outputs(self._x, clipped, self._weights, cfg.action_weight,
+                             cfg.max_speed**2, cfg.max_angular_rate**2, reward, terminated):
             self._ready = False
             raise FloatingPointError(
                 "a state became non-finite in one control step; the configuration "
                 "(control_dt, substeps, tau_max, noise) is too coarse or too strong"
             )
-        x2 = x * x
-        speed2 = x2[:, :3].sum(axis=1)
-        rate2 = x2[:, 3:].sum(axis=1)
-        terminated = (speed2 > cfg.max_speed**2) | (rate2 > cfg.max_angular_rate**2)
         self._lost = terminated.copy()
-        reward = -(x2 @ cfg.array("weights") + cfg.action_weight * np.einsum("ij,ij->i", a, a))
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
         else:
