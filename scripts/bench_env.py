@@ -22,11 +22,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 from collections.abc import Callable
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 import auv_gym  # noqa: F401  (registers AUVStabilize-v0)
@@ -90,6 +92,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--scheme", default="sra", choices=["sra", "em"],
                         help="SDE scheme of the AUV envs (default sra, the env's default)")
+    parser.add_argument("--parallel", action="store_true",
+                        help="also time the native vector env with parallel=True (rows in "
+                             "numba threads); pays only on otherwise idle cores")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     n, sec, rep = args.num_envs, args.seconds, args.repeats
@@ -100,17 +105,25 @@ def main() -> None:
     native = vector_env_rate(
         gym.make_vec("AUVStabilize-v0", num_envs=n, vectorization_mode="vector_entry_point",
                      **kw), sec, rep)
+    native_par = None
+    if args.parallel:
+        native_par = vector_env_rate(
+            gym.make_vec("AUVStabilize-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                         parallel=True, **kw), sec, rep)
     sync = vector_env_rate(
         gym.vector.SyncVectorEnv([lambda: gym.make("AUVStabilize-v0", **kw)] * n), sec, rep)
 
     res = {
-        "machine": f"{platform.processor() or platform.machine()}, python "
-                   f"{platform.python_version()}, numpy {np.__version__}",
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+                   f"python {platform.python_version()}, numpy {np.__version__}",
+        "load_average_1min": os.getloadavg()[0],
         "scheme": args.scheme,
         "num_envs": n,
         "single_env_steps_per_s": single,
         "pendulum_v1_steps_per_s": pendulum,
         "native_vector_env_steps_per_s": native,
+        "native_vector_env_parallel_steps_per_s": native_par,
+        "numba_threads": numba.get_num_threads(),
         "sync_vector_env_steps_per_s": sync,
         "pendulum_over_single": pendulum / single,
         "native_over_sync": native / sync,
@@ -120,11 +133,14 @@ def main() -> None:
     if args.json:
         print(json.dumps(res))
         return
-    print(f"AUVStabilize-v0 env benchmark ({res['machine']}; scheme {args.scheme}; "
-          f"best of {rep} x {sec:g} s)")
+    print(f"AUVStabilize-v0 env benchmark ({res['machine']}; load average "
+          f"{res['load_average_1min']:.1f}; scheme {args.scheme}; best of {rep} x {sec:g} s)")
     print(f"  single env (gymnasium.make)        {single:12,.0f} steps/s")
     print(f"  Pendulum-v1 (gymnasium.make)       {pendulum:12,.0f} steps/s")
     print(f"  native vector env, {n:5d} envs      {native:12,.0f} env-steps/s")
+    if native_par is not None:
+        print(f"  native, parallel ({res['numba_threads']} threads)    {native_par:12,.0f} "
+              f"env-steps/s   (x{native_par / sync:.1f} sync)")
     print(f"  SyncVectorEnv,     {n:5d} envs      {sync:12,.0f} env-steps/s")
     ok1 = "met" if res["target_single_within_3x_of_pendulum"] else "NOT met"
     ok2 = "met" if res["target_native_50x_sync"] else "NOT met"

@@ -275,3 +275,28 @@ def test_sb3_vecenv_wrappers_and_ppo_learn_smoke():
     obs = venv.reset()
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (8, 6)
+
+
+def test_disturbance_in_info_has_the_analytic_block_mean_variance():
+    """info["disturbance"] is the OU disturbance averaged over the step's n substeps of a
+    stationary process sampled every h: Var = σ²/n² Σ_jk ρ^|j-k|, ρ = e^{-h/T}; and
+    successive steps' means have the analytic lag-one covariance. N = 4000 rows, 5 SE."""
+    sigma = np.array([2.0, 1.0, 3.0, 0.1, 0.2, 0.3])
+    T = 0.25
+    envs = make_vec(4000, noise="none", disturbance={"std": sigma, "correlation_time": T})
+    envs.reset(seed=3)
+    zero = np.zeros((4000, 6), np.float32)
+    m1 = envs.step(zero)[4]["disturbance"]
+    m2 = envs.step(zero)[4]["disturbance"]
+    n, h = 10, 0.01
+    rho = np.exp(-h / T)
+    j = np.arange(n)
+    var_factor = np.sum(rho ** np.abs(j[:, None] - j[None, :])) / n**2
+    cov_factor = np.sum(rho ** np.abs(j[:, None] + n - j[None, :])) / n**2
+    var = m1.var(axis=0, ddof=1)
+    expect = sigma**2 * var_factor
+    assert np.all(np.abs(var - expect) < 5 * expect * np.sqrt(2 / 3999)), (var, expect)
+    cov = np.mean(m1 * m2, axis=0)
+    expect_cov = sigma**2 * cov_factor
+    se = np.sqrt(expect**2 + expect_cov**2) / np.sqrt(4000)
+    assert np.all(np.abs(cov - expect_cov) < 5 * se), (cov, expect_cov)

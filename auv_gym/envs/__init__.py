@@ -31,6 +31,7 @@ _LAZY = {
     "AUVStabilizeVectorEnv": "auv_gym.envs.vector",
     "StabilizeConfig": "auv_gym.envs.config",
     "OUDisturbance": "auv_gym.envs.disturbances",
+    "AUVStabilizeSB3VecEnv": "auv_gym.envs.sb3",  # needs stable-baselines3
 }
 
 

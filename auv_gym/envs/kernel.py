@@ -10,8 +10,15 @@ One call advances a batch of rows over one control step: ``n_sub`` SDE substeps 
 (6,)-sized step costs microseconds instead of numpy's per-call overhead; the tests check it
 against those references.
 
-Random numbers never come from here: the caller draws every standard normal of the control
-step in one call of its ``np.random.Generator`` and passes them in ``z``.
+Random numbers: :func:`advance` (the single env) takes every standard normal of the
+control step in ``z``, drawn by the caller from its ``np.random.Generator`` in one call
+(:func:`fill_standard_normal`, NumPy's own stream); :func:`advance_streams` (the vector
+env) fills each row's ``z[i]`` from that row's xoshiro256** stream (:mod:`auv_gym.envs.rng`)
+just before advancing it. Both run the same per-row code, :func:`_advance_row`.
+
+Within a substep the quaternion exponential uses its Taylor series when the half-angle is
+below 0.05 rad (truncation below 1e-15 relative, no sin/cos/sqrt) and ``math.sin/cos``
+otherwise; the unit norm is restored to first order in the round-off (exact to ~1e-16).
 
 Layout of ``z`` (shape (N, n_sub, k)), per substep:
     ``[0:6]``   ξ, the Brownian increment ΔW = √h ξ           (if the noise is not zero)

@@ -88,9 +88,10 @@ class AUVStabilizeVectorEnv(VectorEnv):
     (N,), ``disturbance`` (N, 6) if on, ``sensors`` {``readings``, ``fresh``} (N, 6) in
     sensor mode), each with Gymnasium's ``_key`` mask (all True: every row reports).
 
-    ``reset(seed=s, options=...)`` seeds the batch's generator; options: ``"x0"`` (6,) or
+    ``reset(seed=s, options=...)`` seeds the batch's generator ``self.np_random``, which then
+    draws the reset rows' random streams and initial states; options: ``"x0"`` (6,) or
     (N, 6) initial states, ``"reset_mask"`` (N,) bool to reset only those rows (the others
-    keep their state; the seed, if given, reseeds the generator first).
+    keep their state and stream; the seed, if given, reseeds the generator first).
 
     Args:
         num_envs: number of rows N >= 1.
