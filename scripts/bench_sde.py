@@ -11,7 +11,9 @@ Prints path-steps per second at 10⁴ and 10⁵ paths, measured side by side in 
 
 Timings are warm: the kernel's JIT compile (or cache load) happens before and is shown
 separately. Each figure is the best of ``--repeat`` runs by wall clock (the machine is
-shared); ``cpu/wall`` says how many cores that run kept busy.
+shared); ``cpu/wall`` says how many cores that run kept busy, and ``per CPU-s`` is the
+rate per CPU-second (path-steps/s divided by cpu/wall), which other processes on the
+machine disturb less than the wall-clock rate.
 Memory: the peak of Python/numpy allocations during each run (tracemalloc; numba's own
 allocations inside the kernel are not traced, they are O(T) per chunk), and the
 process's maximum resident set size at the end (resource.getrusage).
@@ -95,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="runs per figure (best kept)")
     args = ap.parse_args(argv)
     repeat = 1 if args.quick else max(1, args.repeat)
-    path_steps = 2_000_000 if args.quick else 20_000_000
+    path_steps = 2_000_000 if args.quick else 10_000_000
 
     t0 = time.perf_counter()
     fast("em")(256, 10)
@@ -107,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{numba.get_num_threads()}; timings warm (first kernel calls incl. JIT "
           f"compile or cache load: {jit:.1f} s, excluded); best of {repeat}")
     head = (f"{'paths':>7} {'steps':>6}  {'method':<20} {'path-steps/s':>13} "
-            f"{'vs numpy EM':>11} {'cpu/wall':>8} {'peak traced':>12}")
+            f"{'vs numpy EM':>11} {'cpu/wall':>8} {'per CPU-s':>10} {'peak traced':>12}")
     print(head)
     print("-" * len(head))
     methods = [("numpy EM loop", numpy_em_loop), ("numpy SRA1 loop", numpy_sra_loop),
@@ -121,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
             base = rate if base is None else base
             ratios[(n, name)] = rate / base
             print(f"{n:>7} {steps:>6}  {name:<20} {rate:>13.3e} {rate / base:>10.2f}x "
-                  f"{cores:>8.2f} {peak:>9.1f} MB")
+                  f"{cores:>8.2f} {rate / cores:>10.2e} {peak:>9.1f} MB")
             sys.stdout.flush()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"max resident set size of this process: {rss:.0f} MB")
