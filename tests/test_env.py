@@ -241,6 +241,7 @@ def test_quaternion_stays_unit_norm_under_noise_and_control():
         ({"vehicle": {"mass": -1, "Ix": 1, "Iy": 1, "Iz": 1}}, "mass"),
         ({"vehicle": "submarine"}, "vehicle"),
         ({"disturbance": {"std": [1] * 6, "correlation_time": -1}}, "correlation_time"),
+        ({"horizon": 100}, "unknown AUVStabilize argument.*horizon"),
     ],
 )
 def test_bad_kwargs_raise_clear_error_at_make(kwargs, match):

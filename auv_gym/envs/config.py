@@ -7,6 +7,7 @@ the argument, at ``make`` time.
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -148,7 +149,18 @@ class StabilizeConfig:
     _arrays: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
-    def from_kwargs(
+    def from_kwargs(cls, **kwargs: Any) -> StabilizeConfig:
+        """Validate the env's keyword arguments; ValueError names the bad (or unknown) one."""
+        known = [p for p in inspect.signature(cls._build).parameters if p != "cls"]
+        unknown = sorted(set(kwargs) - set(known))
+        if unknown:
+            raise ValueError(f"unknown AUVStabilize argument(s) {unknown}; known: "
+                             f"{', '.join(known)} (the horizon is make's / make_vec's "
+                             "max_episode_steps)")
+        return cls._build(**kwargs)
+
+    @classmethod
+    def _build(
         cls,
         *,
         vehicle: Any = "paper",
@@ -169,7 +181,6 @@ class StabilizeConfig:
         sensors: SensorSuite | None = None,
         disturbance: Any = None,
     ) -> StabilizeConfig:
-        """Validate the env's keyword arguments; ValueError names the bad one."""
         veh = _vehicle(vehicle)
         model, noise_name = _noise(noise, gamma, noise_rel)
         if scheme not in SCHEMES:
