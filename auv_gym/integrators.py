@@ -488,6 +488,10 @@ def propagate(
 
     Returns:
         The new states, shape broadcast(x, tau, g).
+
+    Raises:
+        ValueError: bad input, naming the parameter.
+        FloatingPointError: the states became non-finite (dt far too large).
     """
     xs = np.asarray(x, dtype=np.float64)
     if xs.ndim == 0 or xs.shape[-1] != STATE_DIM:
@@ -508,4 +512,9 @@ def propagate(
                          f"{xs.shape}") from None
     xs = np.array(np.broadcast_to(xs, shape))
     (n,), (hlast,) = step_schedule(np.array([float(duration)]), step)
-    return _advance_numpy(xs, tau_a, g_a, int(n), step, float(hlast), params, rng, sch)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _advance_numpy(xs, tau_a, g_a, int(n), step, float(hlast), params, rng, sch)
+    if not np.all(np.isfinite(out)):
+        raise FloatingPointError(f"propagate diverged (non-finite states) with dt = {step}; "
+                                 "reduce dt or the size of x / tau")
+    return out

@@ -496,3 +496,5 @@ def test_propagate_bad_input() -> None:
         propagate(x, TAU0, g, 1.0, 0.01, ASYM, 0)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="x"):
         propagate(np.zeros((3, 5)), TAU0, g, 1.0, 0.01, ASYM, rng)
+    with pytest.raises(FloatingPointError, match="dt"):
+        propagate(np.full((3, 6), 50.0), TAU0, g, 40.0, 0.5, ASYM, rng)
