@@ -175,6 +175,10 @@ class MomentSolution:
         }
 
 
+class _TooManySteps(Exception):
+    """Internal: the right-hand side was called more than ``max_nfev`` times."""
+
+
 def _check_state(x: npt.ArrayLike, name: str) -> Array:
     arr = np.asarray(x, dtype=np.float64)
     if arr.shape != (STATE_DIM,):
@@ -234,6 +238,7 @@ def predict(
     rtol: float = 1e-10,
     atol: float = 1e-13,
     second_order: bool = True,
+    max_nfev: int = 300_000,
 ) -> MomentSolution:
     """Solve the moment equations 5a/5b (eq. 7–8, full 6×6 P) from t = 0 to the times.
 
@@ -253,24 +258,34 @@ def predict(
         P0: initial covariance, shape (6, 6), symmetric PSD; default zeros.
         rtol, atol: tolerances of the ODE solver.
         second_order: keep eq. 5a's mean correction (see :func:`moment_rhs`).
+        max_nfev: give up (RuntimeError) after this many right-hand-side evaluations,
+            rather than run for hours when the rates are huge for the horizon (the step
+            count grows like |ω| t).
 
     Returns:
         The :class:`MomentSolution`.
 
     Raises:
         ValueError: bad input, naming the parameter.
-        RuntimeError: the solver failed, produced non-finite values, or P lost positive
-            semi-definiteness beyond the solver's tolerance.
+        RuntimeError: the solver failed or gave up, produced non-finite values, or P lost
+            positive semi-definiteness beyond the solver's tolerance.
     """
     x0 = _check_state(x0, "x0")
     tau = _check_state(tau, "tau")
     t = _check_times(times)
     P0 = np.zeros((STATE_DIM, STATE_DIM)) if P0 is None else _check_cov(P0, "P0")
     _check_tolerances(rtol, atol)
+    if isinstance(max_nfev, bool) or not isinstance(max_nfev, int) or max_nfev < 1:
+        raise ValueError(f"max_nfev must be an integer >= 1, got {max_nfev!r}")
     Q = diffusion_cov(noise, tau, params)
     half_H = 0.5 * hessian(params) if second_order else None
 
+    calls = [0]
+
     def rhs(_t: float, y: Array) -> Array:
+        calls[0] += 1
+        if calls[0] > max_nfev:
+            raise _TooManySteps
         m, P = unpack(y)
         dm = drift(m, tau, params)
         if half_H is not None:
@@ -286,8 +301,14 @@ def predict(
         ys = np.repeat(y0[None, :], t.size, axis=0)
     else:
         uniq, inverse = np.unique(t, return_inverse=True)
-        sol = solve_ivp(rhs, (0.0, t_end), y0, method="DOP853", t_eval=uniq,
-                        rtol=rtol, atol=atol)
+        try:
+            sol = solve_ivp(rhs, (0.0, t_end), y0, method="DOP853", t_eval=uniq,
+                            rtol=rtol, atol=atol)
+        except _TooManySteps:
+            raise RuntimeError(
+                f"moment equations: gave up after {max_nfev} evaluations before "
+                f"t = {t_end:g} s (|x0| = {np.linalg.norm(x0):.3g}: the rates are too "
+                "large for this horizon, or raise max_nfev)") from None
         if not sol.success:
             raise RuntimeError(f"moment equations: solver failed: {sol.message}")
         ys = sol.y.T[inverse]

@@ -437,10 +437,10 @@ def _split_coef(c: sp.Expr, latex: bool) -> tuple[int, str, str]:
     num, den = sp.fraction(c)
     if num == 1 and den != 1:
         return sign, sp.srepr(c), "/" + (sp.latex(den, symbol_names=_LATEX_NAMES)
-                                         if latex else sp.sstr(den))
+                                         if latex else sp.sstr(den).replace("**", "^"))
     if c == 1:
         return sign, "1", ""
-    text = sp.latex(c, symbol_names=_LATEX_NAMES) if latex else sp.sstr(c)
+    text = sp.latex(c, symbol_names=_LATEX_NAMES) if latex else sp.sstr(c).replace("**", "^")
     if not latex and isinstance(c, sp.Add):
         text = f"({text})"
     return sign, sp.srepr(c), text
@@ -467,10 +467,10 @@ def format_expression(expr: sp.Expr, latex: bool = False) -> str:
     poly = sp.Poly(expr, *_GENS)
 
     def group(monom: tuple[int, ...]) -> int:
-        if any(monom[:_NTAU]):
-            return 0
         if any(monom[_NTAU + _NP + _NMU:]):
             return 2
+        if any(monom[:_NTAU]):
+            return 0
         return 1
 
     def key(term: tuple[tuple[int, ...], sp.Expr]) -> tuple[object, ...]:
