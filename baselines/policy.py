@@ -23,13 +23,15 @@ import numpy.typing as npt
 
 from baselines.train import vecnormalize_path
 
-ALGO_MODULES = {"sac": "stable_baselines3.sac", "ppo": "stable_baselines3.ppo"}
+ALGOS = ("sac", "ppo")
 
 
 def detect_algo(path: str | os.PathLike[str]) -> str:
     """``"sac"`` or ``"ppo"``: the algorithm a SB3 ``.zip`` was saved from.
 
-    Read from the ``policy_class`` entry of the zip's ``data`` (its ``__module__``).
+    Read from the zip's ``data``: SAC's policy class comes from ``stable_baselines3.sac``
+    and its data hold ``target_entropy``; PPO's (an ``ActorCriticPolicy``) hold
+    ``clip_range`` and ``n_epochs``.
 
     Raises:
         ValueError: not a readable SB3 zip, or another algorithm.
@@ -37,14 +39,15 @@ def detect_algo(path: str | os.PathLike[str]) -> str:
     try:
         with zipfile.ZipFile(path) as z:
             data = json.loads(z.read("data"))
-        module = data["policy_class"]["__module__"]
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as e:
+        module = str(data["policy_class"]["__module__"])
+    except (OSError, KeyError, TypeError, ValueError, zipfile.BadZipFile) as e:
         raise ValueError(f"{path}: not a stable-baselines3 model file ({e})") from None
-    for algo, prefix in ALGO_MODULES.items():
-        if str(module).startswith(prefix):
-            return algo
+    if module.startswith("stable_baselines3.sac") and "target_entropy" in data:
+        return "sac"
+    if "clip_range" in data and "n_epochs" in data and "target_entropy" not in data:
+        return "ppo"
     raise ValueError(f"{path}: unsupported algorithm (policy from {module}); "
-                     f"supported: {', '.join(ALGO_MODULES)}")
+                     f"supported: {', '.join(ALGOS)}")
 
 
 class SB3Policy:
@@ -77,9 +80,25 @@ class SB3Policy:
 
     def select_action(self, obs: npt.ArrayLike, info: dict[str, Any] | None = None
                       ) -> np.ndarray:
-        """Deterministic normalized action in [-1, 1]^6, float32; (6,) or (N, 6) like obs."""
-        action, _ = self.model.predict(self.normalize(obs), deterministic=True)
-        return np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+        """Deterministic normalized action in [-1, 1]^6, float32; (6,) or (N, 6) like obs.
+
+        The same action as ``model.predict(normalized obs, deterministic=True)`` (tested),
+        computed without its per-call checks: the policy's ``_predict`` under
+        ``torch.no_grad``, unscaled (squashing policies) or clipped to the action space.
+        """
+        import torch
+
+        o = self.normalize(obs)
+        single = o.ndim == 1
+        policy = self.model.policy
+        with torch.no_grad():
+            a = policy._predict(torch.as_tensor(o.reshape(-1, self.obs_dim)),
+                                deterministic=True).numpy()
+        space = self.model.action_space
+        if policy.squash_output:
+            a = policy.unscale_action(a)
+        a = np.clip(a, space.low, space.high).astype(np.float32)
+        return a[0] if single else a
 
     def __call__(self, obs: npt.ArrayLike, info: dict[str, Any] | None = None) -> np.ndarray:
         return self.select_action(obs, info)

@@ -58,6 +58,10 @@ ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu", "silu")
 EVAL_SEED_OFFSET = 10_000
 #: Suffix of the VecNormalize statistics saved beside a model ``<stem>.zip``.
 VECNORM_SUFFIX = "_vecnormalize.pkl"
+#: The files a run writes into its output directory (a rerun replaces them).
+OUTPUT_FILES = ("best_model.zip", "best_model" + VECNORM_SUFFIX, "last_model.zip",
+                "last_model" + VECNORM_SUFFIX, "evaluations.npz", "train.rrd",
+                "train.rrd.partial", "metadata.json")
 #: Packages whose versions metadata.json records.
 VERSION_PACKAGES = ("numpy", "torch", "stable-baselines3", "gymnasium", "numba", "auv_gym")
 
@@ -156,12 +160,17 @@ class TrainResult:
         best_model: path of best_model.zip (None when no evaluation ran).
         last_model: path of last_model.zip.
         metadata: the dict written to metadata.json.
+        model: the trained SB3 model (in memory, as saved in last_model.zip).
+        vec_normalize: the training env's VecNormalize (closed; its statistics are those
+            saved beside last_model.zip), or None.
     """
 
     out: Path
     best_model: Path | None
     last_model: Path
     metadata: dict[str, Any]
+    model: Any = None
+    vec_normalize: Any = None
 
 
 def _callbacks(eval_env: Any, out: Path, eval_freq_calls: int, n_eval_episodes: int,
@@ -352,6 +361,8 @@ def train(
     gamma = float(algo_kwargs.get("gamma", 0.99))
     out_dir = Path(out) if out is not None else Path("runs") / f"{algo}-{seed}"
     out_dir.mkdir(parents=True, exist_ok=True)
+    for name in OUTPUT_FILES:  # a previous run's outputs would be mistaken for this one's
+        (out_dir / name).unlink(missing_ok=True)
 
     prev_threads = torch.get_num_threads()
     torch.set_num_threads(torch_threads)
@@ -412,4 +423,5 @@ def train(
                     "cpu_count": os.cpu_count()},
     }
     (out_dir / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n")
-    return TrainResult(out_dir, best if best.is_file() else None, last, meta)
+    return TrainResult(out_dir, best if best.is_file() else None, last, meta, model,
+                       train_env if normalize is not None else None)

@@ -1,0 +1,318 @@
+"""The evaluation table: classical controllers and trained agents, same seeds, four scenarios.
+
+Every (scenario, policy) cell runs :func:`auv_gym.commands.evaluate.evaluate_policy` (the
+metrics of ``auv-gym evaluate``: mean return with its 95 % Student-t interval, RMS weighted
+state error, control energy, failure rate) on the *same* episodes: episode k of every cell
+is reset with seed ``seed + k``, and every policy consumes the env's random stream in the
+same way (initial state at reset, a fixed count of normals per step), so the initial states
+and the noise increments are identical across policies and the comparison is paired.
+On top of the metrics each RL cell reports the paired difference of its returns from the
+best classical controller of that scenario, with its 95 % t-interval (episode-wise
+differences; far tighter than comparing two independent intervals).
+
+Scenarios (``--noise`` values of ``auv-gym evaluate``):
+
+==================  ==========================================================
+``default``         ``paper-high`` additive noise (eq. 10), the task's default
+``rough-sea``       ``rough-sea``: 10 × ``paper-high``
+``force-prop``      ``force-proportional``: noise ∝ the commanded forces (0.05)
+``correlated``      ``paper-high`` + the Ornstein–Uhlenbeck force disturbance
+==================  ==========================================================
+
+Outputs (:func:`run_table`): ``table.json`` (every cell's metrics and per-episode returns,
+the command, the versions), ``table.md`` (the markdown table), ``table.png`` (the plot) and
+``episodes.rrd`` (one episode per policy of the default scenario, side by side, each under
+the entity prefix ``policy/<name>``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auv_gym.commands.evaluate import ENV_ID, env_kwargs_for_noise, evaluate_policy, load_policy
+
+#: Scenario name → ``--noise`` value.
+SCENARIOS: dict[str, str] = {
+    "default": "paper-high",
+    "rough-sea": "rough-sea",
+    "force-prop": "force-proportional",
+    "correlated": "correlated",
+}
+CLASSICAL = ("zero", "lqr", "fl")
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+#: The shipped agents (name → model file).
+DEFAULT_AGENTS: dict[str, Path] = {
+    "sac": MODELS_DIR / "sac_auvstabilize.zip",
+    "ppo": MODELS_DIR / "ppo_auvstabilize.zip",
+}
+
+
+def _make_env(noise: str, episodes: int) -> Any:
+    import gymnasium as gym
+    from gymnasium.wrappers import RecordEpisodeStatistics
+
+    import auv_gym  # noqa: F401  (registers the env)
+
+    return RecordEpisodeStatistics(gym.make(ENV_ID, **env_kwargs_for_noise(noise)),
+                                   buffer_length=episodes)
+
+
+def paired_difference(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
+    """Mean of ``a - b`` (episode-wise) with its two-sided 95 % Student-t interval.
+
+    Also the relative gap ``mean(a - b) / |mean(b)|`` (with its interval), the quantity
+    of the "within 5 % of the best classical controller" target.
+    """
+    from scipy import stats
+
+    d = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)
+    n = d.size
+    if n < 2:
+        raise ValueError(f"paired_difference needs >= 2 episodes, got {n}")
+    mean = float(d.mean())
+    half = float(stats.t.ppf(0.975, n - 1)) * float(d.std(ddof=1)) / math.sqrt(n)
+    ref = abs(float(np.mean(b)))
+    rel = mean / ref if ref > 0 else math.nan
+    return {"mean": mean, "ci95": [mean - half, mean + half],
+            "relative": rel, "relative_ci95": [(mean - half) / ref, (mean + half) / ref]
+            if ref > 0 else [math.nan, math.nan]}
+
+
+def evaluate_cell(policy_name: str, spec: str, noise: str, episodes: int, seed: int
+                  ) -> dict[str, Any]:
+    """One cell: ``evaluate_policy`` plus the per-episode returns and the wall time."""
+    env = _make_env(noise, episodes)
+    try:
+        policy = load_policy(spec, env)
+        t0 = time.perf_counter()
+        res = evaluate_policy(env, policy, episodes, seed, policy_name=policy_name)
+        res["wall_time_s"] = round(time.perf_counter() - t0, 2)
+        res["returns"] = [float(r) for r in env.return_queue]
+    finally:
+        env.close()
+    if len(res["returns"]) != episodes or not math.isclose(
+            float(np.mean(res["returns"])), res["mean_return"], rel_tol=1e-5, abs_tol=1e-6):
+        raise RuntimeError("per-episode returns disagree with evaluate_policy's mean")
+    res["noise"] = noise
+    return res
+
+
+def run_episode(spec: str, noise: str, seed: int) -> Any:
+    """One episode of ``spec`` under ``noise`` from ``seed``, in an :class:`EpisodeBuffer`."""
+    import gymnasium as gym
+
+    import auv_gym  # noqa: F401
+    from auv_gym.rerun_log import EpisodeBuffer
+
+    env = gym.make(ENV_ID, **env_kwargs_for_noise(noise))
+    try:
+        policy = load_policy(spec, env)
+        buf = EpisodeBuffer(capacity=512)
+        obs, info = env.reset(seed=seed)
+        buf.start(time=info["time"], state=info["state"], position_ned=info["position_ned"],
+                  quaternion=info["quaternion"])
+        done = False
+        while not done:
+            a = policy.select_action(obs, info)
+            obs, r, terminated, truncated, info = env.step(a)
+            buf.step(action=a, reward=r, tau=info["tau"], time=info["time"],
+                     state=info["state"], position_ned=info["position_ned"],
+                     quaternion=info["quaternion"])
+            done = terminated or truncated
+    finally:
+        env.close()
+    return buf
+
+
+def side_by_side_blueprint(names: Sequence[str]) -> Any:
+    """One column per policy (prefix ``policy/<name>``): vehicle, v, ω, forces, reward."""
+    import rerun.blueprint as rrb
+
+    cols = []
+    for n in names:
+        p = f"policy/{n}"
+        cols.append(rrb.Vertical(
+            rrb.Spatial3DView(origin=f"{p}/world", name=f"{n}: vehicle"),
+            rrb.TimeSeriesView(origin=f"{p}/state/v", name=f"{n}: v [m/s]"),
+            rrb.TimeSeriesView(origin=f"{p}/state/omega", name=f"{n}: ω [rad/s]"),
+            rrb.Tabs(rrb.TimeSeriesView(origin=f"{p}/tau/force", name=f"{n}: force [N]"),
+                     rrb.TimeSeriesView(origin=f"{p}/tau/moment", name=f"{n}: moment [N·m]"),
+                     rrb.TimeSeriesView(origin=f"{p}/action", name=f"{n}: action")),
+            rrb.TimeSeriesView(origin=f"{p}/reward", name=f"{n}: reward"),
+            name=n, row_shares=[2, 1, 1, 1, 1]))
+    return rrb.Blueprint(rrb.Horizontal(*cols), rrb.BlueprintPanel(state="collapsed"),
+                         rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state="expanded", timeline="sim_time"))
+
+
+def write_episodes(path: str | os.PathLike[str], policies: Mapping[str, str], noise: str,
+                   seed: int) -> Path:
+    """One episode per policy (same seed), side by side in one Rerun file."""
+    from auv_gym.rerun_log import Recording
+
+    names = list(policies)
+    with Recording(path, blueprint=side_by_side_blueprint(names),
+                   recording_name=f"AUVStabilize-v0 {noise}, seed {seed}: "
+                                  + ", ".join(names)) as rec:
+        for n in names:
+            run_episode(policies[n], noise, seed).log(rec, prefix=f"policy/{n}")
+    return Path(path)
+
+
+def compute_table(policies: Mapping[str, str], scenarios: Mapping[str, str] | None = None,
+                  episodes: int = 100, seed: int = 0, progress: bool = True
+                  ) -> dict[str, Any]:
+    """Evaluate every policy on every scenario; add paired gaps to the best classical one.
+
+    Args:
+        policies: name → ``--policy`` spec (classical name or model path).
+        scenarios: name → ``--noise`` value (default :data:`SCENARIOS`).
+        episodes: episodes per cell (seeds ``seed … seed + episodes - 1``).
+        seed: first seed.
+        progress: print one line per cell to stderr.
+
+    Returns:
+        ``{"episodes", "seed", "scenarios": {scenario: {"noise", "best_classical",
+        "policies": {name: cell}}}}``.
+    """
+    import sys
+
+    scen = dict(SCENARIOS if scenarios is None else scenarios)
+    out: dict[str, Any] = {"env_id": ENV_ID, "episodes": episodes, "seed": seed,
+                           "scenarios": {}}
+    for sname, noise in scen.items():
+        cells: dict[str, Any] = {}
+        for pname, spec in policies.items():
+            cells[pname] = evaluate_cell(pname, spec, noise, episodes, seed)
+            if progress:
+                c = cells[pname]
+                print(f"{sname:>11} {pname:>6}: mean return {c['mean_return']:10.3f} "
+                      f"({c['wall_time_s']:.1f} s)", file=sys.stderr, flush=True)
+        classical = [p for p in policies if p in CLASSICAL and p != "zero"]
+        best = max(classical, key=lambda p: cells[p]["mean_return"]) if classical else None
+        if best is not None:
+            for pname, c in cells.items():
+                if pname != best:
+                    c["vs_best_classical"] = paired_difference(c["returns"],
+                                                               cells[best]["returns"])
+        out["scenarios"][sname] = {"noise": noise, "best_classical": best, "policies": cells}
+    return out
+
+
+def markdown(table: Mapping[str, Any]) -> str:
+    """The table as markdown: one row per (scenario, policy)."""
+    lines = [
+        f"{table['episodes']} episodes per cell, seeds {table['seed']}…"
+        f"{table['seed'] + table['episodes'] - 1} (the same episodes for every policy).",
+        "",
+        "| scenario | policy | mean return [95% CI] | vs best classical (paired) | "
+        "RMS error | control energy [N²·s] | failure rate |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for sname, s in table["scenarios"].items():
+        for pname, c in s["policies"].items():
+            lo, hi = c["ci95"]
+            vs = c.get("vs_best_classical")
+            if pname == s["best_classical"]:
+                gap = "(best classical)"
+            elif vs is None:
+                gap = ""
+            else:
+                r = vs["relative"] * 100
+                rlo, rhi = (v * 100 for v in vs["relative_ci95"])
+                gap = f"{r:+.1f}% [{rlo:+.1f}, {rhi:+.1f}]"
+            lines.append(
+                f"| {sname} | {pname} | {c['mean_return']:.2f} [{lo:.2f}, {hi:.2f}] | {gap} | "
+                f"{c['rms_error']:.4f} | {c['control_energy']:.1f} | {c['failure_rate']:.2f} |")
+    lines += ["", "Return: undiscounted sum of rewards over the 300-step episode (higher is "
+              "better, 0 is perfect). 'vs best classical': mean of the episode-wise return "
+              "differences from the best of LQR and feedback linearization, relative to the "
+              "latter's |mean return| (negative = worse), with its paired 95 % t-interval. "
+              "RMS error: sqrt(mean Σ w_i x_i²) over all steps; control energy: Σ |tau|² Δt "
+              "per episode."]
+    return "\n".join(lines) + "\n"
+
+
+def plot(table: Mapping[str, Any], path: str | os.PathLike[str]) -> Path:
+    """Bar chart: cost (-mean return, log scale) per policy with its 95 % CI, per scenario."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scen = table["scenarios"]
+    fig, axes = plt.subplots(1, len(scen), figsize=(3.2 * len(scen), 3.4), sharey=True,
+                             squeeze=False)
+    for ax, (sname, s) in zip(axes[0], scen.items()):
+        names = list(s["policies"])
+        cost = np.array([-s["policies"][n]["mean_return"] for n in names])
+        ci = np.array([s["policies"][n]["ci95"] for n in names])
+        err = np.abs(np.stack([cost - (-ci[:, 1]), (-ci[:, 0]) - cost]))
+        colors = ["#999999" if n in CLASSICAL else "#1f77b4" for n in names]
+        ax.bar(names, cost, yerr=err, color=colors, capsize=3)
+        ax.set_yscale("log")
+        ax.set_title(sname)
+        ax.grid(axis="y", which="both", alpha=0.3)
+        for i, n in enumerate(names):
+            fr = s["policies"][n]["failure_rate"]
+            if fr > 0:
+                ax.annotate(f"fail {fr:.0%}", (i, cost[i]), ha="center", va="bottom",
+                            fontsize=7)
+    axes[0][0].set_ylabel("cost = -mean return (log)")
+    fig.suptitle(f"AUVStabilize-v0: {table['episodes']} episodes per bar, 95 % CI",
+                 fontsize=10)
+    fig.tight_layout()
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    return p
+
+
+def run_table(out: str | os.PathLike[str], policies: Mapping[str, str] | None = None,
+              scenarios: Mapping[str, str] | None = None, episodes: int = 100, seed: int = 0,
+              episode_seed: int | None = None, command: str | None = None,
+              progress: bool = True) -> dict[str, Any]:
+    """Compute the table and write table.json, table.md, table.png and episodes.rrd to out.
+
+    Args:
+        out: output directory.
+        policies: name → spec (default: zero, lqr, fl and the shipped agents that exist).
+        scenarios: name → noise (default :data:`SCENARIOS`).
+        episodes: per cell (>= 2).
+        seed: first seed.
+        episode_seed: seed of the recorded episodes (default ``seed``).
+        command: recorded in table.json.
+        progress: one line per cell on stderr.
+    """
+    from baselines.train import package_versions
+
+    if policies is None:
+        policies = {p: p for p in CLASSICAL}
+        policies.update({n: str(p) for n, p in DEFAULT_AGENTS.items() if p.is_file()})
+    o = Path(out)
+    o.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    table = compute_table(policies, scenarios, episodes, seed, progress)
+    table["policies"] = {n: str(s) for n, s in policies.items()}
+    table["command"] = command
+    table["versions"] = package_versions()
+    table["wall_time_s"] = round(time.perf_counter() - t0, 1)
+    (o / "table.json").write_text(json.dumps(table, indent=1, allow_nan=False) + "\n")
+    md = markdown(table)
+    if command:
+        md = f"Command: `{command}`\n\n" + md
+    (o / "table.md").write_text(md)
+    plot(table, o / "table.png")
+    first = next(iter((scenarios or SCENARIOS).values()))
+    write_episodes(o / "episodes.rrd", policies, first,
+                   seed if episode_seed is None else episode_seed)
+    return table

@@ -1,0 +1,63 @@
+"""The evaluation table of the RL baselines against the classical controllers.
+
+Zero action, LQR, feedback linearization and the shipped SAC / PPO agents
+(``baselines/models``) on four scenarios (default ``paper-high`` noise, rough sea =
+10 × ``paper-high``, force-proportional noise, the time-correlated OU disturbance),
+``--episodes`` episodes each on seeds ``--seed …``; writes ``table.json``, ``table.md``,
+``table.png`` and ``episodes.rrd`` (one episode per policy side by side) into ``--out``.
+See :mod:`baselines.evaluate_table` for the metrics.
+
+Usage:
+    .venv/bin/python scripts/eval_table.py [--episodes 100] [--seed 0] [--out results/rl]
+        [--policy NAME=SPEC ...] [--scenarios default,rough-sea,force-prop,correlated]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+from baselines.evaluate_table import CLASSICAL, DEFAULT_AGENTS, SCENARIOS, run_table
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--episodes", type=int, default=100, help="episodes per cell (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--out", default="results/rl", help="output directory (default results/rl)")
+    p.add_argument("--policy", action="append", default=None, metavar="NAME=SPEC",
+                   help="a policy to compare (repeatable; default: zero, lqr, fl and the "
+                        "shipped agents); SPEC is zero|lqr|fl or a model .zip")
+    p.add_argument("--scenarios", default=",".join(SCENARIOS),
+                   help=f"comma-separated subset of {','.join(SCENARIOS)}")
+    args = p.parse_args(argv)
+    if args.episodes < 2:
+        p.error("--episodes: must be >= 2")
+    names = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    bad = [s for s in names if s not in SCENARIOS]
+    if bad or not names:
+        p.error(f"--scenarios: unknown {bad}; known: {', '.join(SCENARIOS)}")
+    policies = None
+    if args.policy:
+        policies = {}
+        for item in args.policy:
+            name, sep, spec = item.partition("=")
+            if not sep or not name or not spec:
+                p.error(f"--policy: expected NAME=SPEC, got {item!r}")
+            policies[name] = spec
+    else:
+        policies = {c: c for c in CLASSICAL}
+        policies.update({n: str(m) for n, m in DEFAULT_AGENTS.items() if m.is_file()})
+    cmd = " ".join(shlex.quote(a) for a in [".venv/bin/python", "scripts/eval_table.py",
+                                            *(sys.argv[1:] if argv is None else argv)])
+    table = run_table(args.out, policies, {s: SCENARIOS[s] for s in names}, args.episodes,
+                      args.seed, command=cmd)
+    print(open(f"{args.out}/table.md").read())
+    print(f"wrote {args.out}/table.json, table.md, table.png, episodes.rrd "
+          f"({table['wall_time_s']} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

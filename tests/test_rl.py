@@ -1,0 +1,217 @@
+"""RL baselines: training CLI, save/load, reproducibility, the shipped policy, the table.
+
+The training runs here are tiny (a few hundred steps, 16-unit networks) so the file stays
+fast; they check the plumbing, not learning. Learning is checked on the shipped policy,
+which must clearly beat the zero action on the same episodes.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+import yaml
+
+import auv_gym  # noqa: F401  (registers the env)
+from auv_gym.cli import main
+from auv_gym.commands.evaluate import evaluate_policy, load_policy
+from auv_gym.rerun_log import RecordingReader
+from baselines.evaluate_table import DEFAULT_AGENTS, paired_difference, run_table
+from baselines.policy import detect_algo, load_sb3_policy
+from baselines.train import ENV_ID, load_hyperparams, train
+
+TINY = {
+    "sac": {"n_timesteps": 300, "policy": "MlpPolicy", "n_envs": 2,
+            "normalize": {"norm_obs": True, "norm_reward": False},
+            "eval_freq": 200, "n_eval_episodes": 2, "learning_starts": 100,
+            "batch_size": 32, "buffer_size": 1000, "gradient_steps": 1,
+            "policy_kwargs": {"net_arch": [16]}},
+    "ppo": {"n_timesteps": 256, "policy": "MlpPolicy", "n_envs": 4,
+            "normalize": {"norm_obs": True, "norm_reward": True},
+            "eval_freq": 0, "n_steps": 32, "batch_size": 64, "n_epochs": 2,
+            "policy_kwargs": {"net_arch": [16], "activation_fn": "tanh"}},
+}
+
+
+def _yaml(tmp_path: Path, algo: str) -> Path:
+    p = tmp_path / f"{algo}.yml"
+    p.write_text(yaml.safe_dump({ENV_ID: TINY[algo]}))
+    return p
+
+
+@pytest.fixture(scope="module")
+def sac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny SAC run through the CLI: 300 steps, one evaluation at step 200."""
+    tmp = tmp_path_factory.mktemp("sac")
+    out = tmp / "run"
+    rc = main(["train", "--algo", "sac", "--timesteps", "300", "--seed", "3", "--out",
+               str(out), "--hyperparams", str(_yaml(tmp, "sac")), "--no-progress"])
+    assert rc == 0
+    return out
+
+
+def test_shipped_hyperparams_are_keyed_by_env_id():
+    for algo in ("sac", "ppo"):
+        hp = load_hyperparams(algo)
+        assert hp["n_timesteps"] > 0 and hp["policy"] == "MlpPolicy"
+    with pytest.raises(ValueError, match="algo"):
+        load_hyperparams("dqn")
+    with pytest.raises(ValueError, match="no entry"):
+        load_hyperparams("sac", env_id="CartPole-v1")
+
+
+def test_cli_training_run_writes_models_stats_curves_metadata(sac_run: Path):
+    for name in ("best_model.zip", "best_model_vecnormalize.pkl", "last_model.zip",
+                 "last_model_vecnormalize.pkl", "evaluations.npz", "train.rrd",
+                 "metadata.json"):
+        assert (sac_run / name).is_file(), name
+    assert not (sac_run / "train.rrd.partial").exists()
+    meta = json.loads((sac_run / "metadata.json").read_text())
+    assert meta["algo"] == "sac" and meta["seed"] == 3 and meta["timesteps"] == 300
+    assert meta["command"].startswith("auv-gym train --algo sac --timesteps 300 --seed 3")
+    assert set(meta["versions"]) >= {"python", "numpy", "torch", "stable-baselines3",
+                                     "gymnasium", "auv_gym"}
+    assert meta["wall_time_s"] > 0 and meta["torch_threads"] == 1
+    # the learning curve in the Rerun file is EvalCallback's own record (evaluations.npz)
+    with np.load(sac_run / "evaluations.npz") as z:
+        ts, res = z["timesteps"], z["results"]
+    assert ts.tolist() == [200] and res.shape == (1, 2)
+    t, v = RecordingReader(sac_run / "train.rrd").scalars("train/eval_mean_return")
+    assert t.tolist() == ts.tolist()
+    np.testing.assert_allclose(v, res.mean(axis=1), rtol=1e-6)
+    assert meta["eval"]["best_mean_return"] == pytest.approx(float(res.mean()))
+
+
+def test_saved_model_round_trip_gives_the_same_actions(tmp_path: Path):
+    res = train("sac", seed=1, out=tmp_path / "run", hyperparams=TINY["sac"], eval_freq=0,
+                progress=False, log_curves=False)
+    assert res.best_model is None
+    policy = load_sb3_policy(res.last_model)
+    assert detect_algo(res.last_model) == "sac"
+    obs = np.random.default_rng(0).uniform(-0.5, 0.5, (64, 6)).astype(np.float32)
+    expected, _ = res.model.predict(res.vec_normalize.normalize_obs(obs), deterministic=True)
+    np.testing.assert_array_equal(policy.select_action(obs), expected)
+    # one observation at a time, as the evaluation loop calls it
+    np.testing.assert_allclose(policy.select_action(obs[5]), expected[5], atol=1e-6)
+    np.testing.assert_array_equal(policy.vecnormalize.obs_rms.mean,
+                                  res.vec_normalize.obs_rms.mean)
+    assert policy.vecnormalize.training is False and policy.vecnormalize.norm_reward is False
+
+
+def _params(model) -> dict[str, torch.Tensor]:
+    return {k: v.clone() for k, v in model.policy.state_dict().items()}
+
+
+def test_training_is_reproducible_for_a_seed(tmp_path: Path):
+    runs = [train("ppo", seed=s, out=tmp_path / f"run{k}", hyperparams=TINY["ppo"],
+                  progress=False, log_curves=False) for k, s in enumerate((5, 5, 6))]
+    a, b, c = (_params(r.model) for r in runs)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+    assert any(not torch.equal(a[k], c[k]) for k in a)  # another seed, another model
+    np.testing.assert_array_equal(runs[0].vec_normalize.obs_rms.var,
+                                  runs[1].vec_normalize.obs_rms.var)
+    assert detect_algo(runs[0].last_model) == "ppo"
+    # PPO's saved model round-trips too
+    pol = load_sb3_policy(runs[0].last_model)
+    obs = np.zeros((3, 6), dtype=np.float32) + 0.1
+    expected, _ = runs[0].model.predict(runs[0].vec_normalize.normalize_obs(obs),
+                                        deterministic=True)
+    np.testing.assert_array_equal(pol.select_action(obs), expected)
+
+
+def test_cli_rejects_bad_options(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    for argv, option in [
+        (["train", "--algo", "dqn"], "--algo"),
+        (["train", "--algo", "sac", "--timesteps", "0"], "--timesteps"),
+        (["train", "--algo", "sac", "--seed", "-1"], "--seed"),
+        (["train", "--algo", "sac", "--noise", "storm"], "--noise"),
+        (["train", "--algo", "sac", "--hyperparams", str(tmp_path / "none.yml")],
+         "--hyperparams"),
+        (["evaluate", "--policy", str(tmp_path / "missing.zip")], "--policy"),
+    ]:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert option in err and "\n" not in err, err
+    (tmp_path / "junk.zip").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a stable-baselines3 model"):
+        detect_algo(tmp_path / "junk.zip")
+
+
+SHIPPED = DEFAULT_AGENTS["sac"]
+
+
+def test_shipped_sac_policy_clearly_beats_the_zero_action():
+    """On 5 episodes (seeds 0-4, the same for both policies) the shipped SAC policy's cost
+    is below a tenth of the zero action's on every episode. Measured with 100 episodes:
+    the zero action's mean return is about -610 (the vehicle tumbles for 30 s), LQR's
+    about -15 and the shipped SAC's within a few percent of LQR (README table), a ratio
+    of about 0.025, so 0.1 leaves a wide margin and still fails for any policy that does
+    not stabilize the vehicle."""
+    assert SHIPPED.is_file(), "the shipped SAC policy is missing"
+    meta = json.loads(SHIPPED.with_suffix(".json").read_text())
+    assert meta["algo"] == "sac" and "command" in meta and "versions" in meta
+    returns = {}
+    for name in ("zero", str(SHIPPED)):
+        env = gym.wrappers.RecordEpisodeStatistics(gym.make(ENV_ID), buffer_length=5)
+        res = evaluate_policy(env, load_policy(name, env), 5, seed=0)
+        returns[name] = np.array(env.return_queue)
+        assert res["failure_rate"] == 0.0
+    ratio = returns[str(SHIPPED)] / returns["zero"]
+    assert np.all(ratio > 0) and np.all(ratio < 0.1), ratio
+
+
+def test_evaluate_cli_loads_a_model_file(sac_run: Path, capsys: pytest.CaptureFixture[str]):
+    model = sac_run / "last_model.zip"
+    assert main(["evaluate", "--policy", str(model), "--episodes", "2", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    env = gym.make(ENV_ID)
+    direct = evaluate_policy(env, load_sb3_policy(model), 2, seed=0, policy_name=str(model))
+    assert res == direct
+    assert main(["evaluate", "--policy", str(model), "--obs", "sensors", "--episodes",
+                 "2"]) == 2
+    assert "--policy" in capsys.readouterr().err
+
+
+def test_paired_difference_against_hand_computation():
+    a = [1.0, 2.0, 4.0]
+    b = [2.0, 2.0, 2.0]
+    d = paired_difference(a, b)
+    # differences -1, 0, 2: mean 1/3, sd sqrt(7/3), t(0.975, 2) = 4.302652729911275
+    half = 4.302652729911275 * np.sqrt(7 / 3) / np.sqrt(3)
+    assert d["mean"] == pytest.approx(1 / 3)
+    assert d["ci95"] == pytest.approx([1 / 3 - half, 1 / 3 + half])
+    assert d["relative"] == pytest.approx(1 / 6)
+
+
+def test_table_cells_equal_auv_gym_evaluate(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    table = run_table(tmp_path, {"zero": "zero", "lqr": "lqr"}, {"force-prop":
+                      "force-proportional"}, episodes=2, seed=7, progress=False)
+    cell = table["scenarios"]["force-prop"]["policies"]["lqr"]
+    capsys.readouterr()
+    assert main(["evaluate", "--policy", "lqr", "--episodes", "2", "--seed", "7", "--noise",
+                 "force-proportional", "--json"]) == 0
+    ref = json.loads(capsys.readouterr().out)
+    for key in ("mean_return", "ci95", "failure_rate", "rms_error", "control_energy"):
+        assert cell[key] == ref[key], key
+    assert table["scenarios"]["force-prop"]["best_classical"] == "lqr"
+    vs = table["scenarios"]["force-prop"]["policies"]["zero"]["vs_best_classical"]
+    zero = table["scenarios"]["force-prop"]["policies"]["zero"]
+    assert vs["mean"] == pytest.approx(zero["mean_return"] - cell["mean_return"])
+    for name in ("table.json", "table.md", "table.png", "episodes.rrd"):
+        assert (tmp_path / name).is_file(), name
+    md = (tmp_path / "table.md").read_text()
+    assert "| force-prop | lqr |" in md and "(best classical)" in md
+    rec = RecordingReader(tmp_path / "episodes.rrd")
+    for name in ("zero", "lqr"):
+        t, vx = rec.scalars(f"policy/{name}/state/v/vx", timeline="sim_time")
+        assert t.size == 301 and t[-1] == pytest.approx(30.0)
+    # same seed, same initial state for both policies
+    x0 = [rec.scalars(f"policy/{n}/state/v/vx", timeline="sim_time")[1][0]
+          for n in ("zero", "lqr")]
+    assert x0[0] == x0[1]
