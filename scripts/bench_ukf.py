@@ -4,7 +4,8 @@ Both filters are the same :class:`auv_gym.estimators.BatchedUKF` (same sigma poi
 same RK4 flow of eq. 2, same Van Loan Q); ``batched=False`` only switches its process
 step back to filterpy's ``compute_process_sigmas`` loop, which calls ``fx(x, dt)`` once per
 sigma point. The script checks that both give the same prior, then times
-``predict_to`` over many intervals (interleaved, median of repeats) and prints the ratio.
+``predict_to`` over many intervals (interleaved, median of repeats) and prints the ratio,
+for the whole predict and for the process model (``compute_process_sigmas``) alone.
 
     .venv/bin/python scripts/bench_ukf.py [--steps 400] [--repeats 7] [--dt 0.02]
         [--max-step 0.02] [--json]
@@ -30,6 +31,16 @@ def time_predicts(ukf: BatchedUKF, x0: np.ndarray, P0: np.ndarray, steps: int,
     t0 = time.perf_counter()
     for k in range(1, steps + 1):
         ukf.predict_to(k * dt)
+    return (time.perf_counter() - t0) / steps
+
+
+def time_process_model(ukf: BatchedUKF, x0: np.ndarray, P0: np.ndarray, steps: int,
+                       dt: float) -> float:
+    """Seconds per ``compute_process_sigmas`` call alone (the part that differs)."""
+    ukf.reset(x0, P0)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        ukf.compute_process_sigmas(dt)
     return (time.perf_counter() - t0) / steps
 
 
@@ -60,11 +71,16 @@ def main(argv: list[str] | None = None) -> int:
     dP = float(np.max(np.abs(make[True].P - make[False].P)))
 
     times: dict[bool, list[float]] = {True: [], False: []}
+    fx_times: dict[bool, list[float]] = {True: [], False: []}
     for _ in range(args.repeats):  # interleaved, so load changes hit both alike
         for b in (False, True):
             times[b].append(time_predicts(make[b], sc.m0, sc.P0, args.steps, args.dt))
+            fx_times[b].append(time_process_model(make[b], sc.m0, sc.P0, args.steps,
+                                                  args.dt))
     batched = statistics.median(times[True])
     stock = statistics.median(times[False])
+    fx_batched = statistics.median(fx_times[True])
+    fx_stock = statistics.median(fx_times[False])
     out = {
         "scenario": sc.name,
         "sigma_points": make[True].points_fn.num_sigmas(),
@@ -73,6 +89,9 @@ def main(argv: list[str] | None = None) -> int:
         "stock_loop_us_per_predict": stock * 1e6,
         "batched_us_per_predict": batched * 1e6,
         "speedup": stock / batched,
+        "stock_loop_us_per_process_model": fx_stock * 1e6,
+        "batched_us_per_process_model": fx_batched * 1e6,
+        "process_model_speedup": fx_stock / fx_batched,
         "max_abs_diff_x": dx,
         "max_abs_diff_P": dP,
     }
@@ -84,6 +103,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  filterpy stock per-sigma loop : {out['stock_loop_us_per_predict']:9.1f} µs")
         print(f"  batched (one vectorised call) : {out['batched_us_per_predict']:9.1f} µs")
         print(f"  speed-up                      : {out['speedup']:9.2f}×")
+        print("  process model alone (compute_process_sigmas; the rest of predict — Van Loan "
+              "Q, sigma points, UT, checks — is shared):")
+        print(f"    stock {fx_stock * 1e6:9.1f} µs, batched {fx_batched * 1e6:9.1f} µs, "
+              f"speed-up {out['process_model_speedup']:.2f}×")
         print(f"  same prior: max|Δx| = {dx:.1e}, max|ΔP| = {dP:.1e}")
     return 0
 

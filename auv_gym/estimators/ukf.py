@@ -2,12 +2,12 @@
 
 :class:`BatchedUKF` is a filterpy ``UnscentedKalmanFilter`` on the paper's model:
 
-* **Sigma points.** Merwe's scaled points with α = 1, β = 2, κ = 0 by default
-  (filterpy's ``MerweScaledSigmaPoints``, generated as one array expression)
-  (2n + 1 = 13 points at ±√n σ along the columns of a Cholesky factor; weights
+* **Sigma points.** Merwe's scaled points (filterpy's ``MerweScaledSigmaPoints``, generated
+  as one array expression) with α = 1, β = 2, κ = 0 by default: 2n + 1 = 13 points, the
+  mean and ±√n times the columns of a Cholesky factor of P; weights
   Wm = (0, 1/12, …), Wc = (2, 1/12, …), all non-negative, so the predicted covariance is
   positive semi-definite by construction; the usual α = 1e-3 gives W0 ≈ -10⁶ and loses
-  positive definiteness to round-off).
+  positive definiteness to round-off.
 * **Process model, batched.** filterpy's ``compute_process_sigmas`` calls ``fx(x, dt)`` once
   per sigma point in a Python loop. Here it is overridden: all sigma points go through
   one vectorised RK4 integration of the deterministic drift ``dx/dt = a(x, tau)`` (eq. 2),
@@ -18,12 +18,12 @@
   linearization of the SDE eq. 3), computed exactly for that J by Van Loan's matrix
   exponential (:func:`van_loan`, summed as a series); b bᵀ from
   :func:`auv_gym.noise.diffusion_cov` (additive or force-proportional: it depends on tau
-  only). This is the discretization consistent with
-  the SDE to first order in the linearization (Q ≈ b bᵀ Δ + O(Δ²)), additive to the
-  sigma-point spread of the deterministic flow.
+  only). This is the discretization consistent with the SDE to first order in the
+  linearization (Q = b bᵀ Δ + O(Δ²)), added to the sigma-point spread of the
+  deterministic flow.
 
 The update is filterpy's (``P - K S Kᵀ``); the base class symmetrizes and repairs it, and
-the sigma points are regenerated from the posterior after every step, so two sensors
+the sigma points are regenerated from the posterior after every update, so two sensors
 that fire at the same instant are fused sequentially and correctly.
 
 The module also has the *continuous* sigma-point moment equations
