@@ -59,7 +59,13 @@ def ziggurat_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ki, wi, fi
 
 
-KI, WI, FI = ziggurat_tables()
+_ki, _wi, _fi = ziggurat_tables()
+#: The tables as the fill functions take them: ki as int64 (all < 2⁵²), the widths signed
+#: and doubled, ``WI[k] = ±wi[k mod 256]`` (minus for k >= 256), so that 9 random bits pick
+#: layer and sign with one load and no (unpredictable) branch.
+KI = _ki.astype(np.int64)
+WI = np.concatenate([_wi, -_wi])
+FI = _fi
 
 
 def seed_streams(rng: np.random.Generator, rows: int) -> np.ndarray:
@@ -90,42 +96,50 @@ def _next(s0, s1, s2, s3):  # pragma: no cover - compiled
     return r, s0, s1, s2, s3
 
 
-@njit(cache=True, inline="always")
-def fill_row(state, i, out, ki, wi, fi):  # pragma: no cover - compiled
-    """Fill the 2-D array out with standard normals from stream i of state (N, 4), updated."""
-    mask52 = np.uint64(0x000FFFFFFFFFFFFF)
+@njit(cache=True)
+def _slow_path(idx, neg, x, s0, s1, s2, s3, fi):  # pragma: no cover - compiled
+    """The rare (~1 %) ziggurat cases; returns (accepted, x, state).
+
+    Base strip (idx 0): the tail beyond r by Marsaglia's exponential rejection, always
+    accepted. Other layers: the wedge, accepted if a uniform height lies under the density.
+    """
     inv_r = 1.0 / ZIGGURAT_R
     two_m53 = 1.0 / 9007199254740992.0
+    if idx == 0:
+        while True:
+            u1, s0, s1, s2, s3 = _next(s0, s1, s2, s3)
+            u2, s0, s1, s2, s3 = _next(s0, s1, s2, s3)
+            xx = -inv_r * math.log1p(-float(np.int64(u1 >> np.uint64(11))) * two_m53)
+            yy = -math.log1p(-float(np.int64(u2 >> np.uint64(11))) * two_m53)
+            if yy + yy > xx * xx:
+                break
+        return True, (-(ZIGGURAT_R + xx) if neg else ZIGGURAT_R + xx), s0, s1, s2, s3
+    u, s0, s1, s2, s3 = _next(s0, s1, s2, s3)
+    y = fi[idx] + (fi[idx - 1] - fi[idx]) * (float(np.int64(u >> np.uint64(11))) * two_m53)
+    return y < math.exp(-0.5 * x * x), x, s0, s1, s2, s3
+
+
+@njit(cache=True, inline="always")
+def fill_row(state, i, out, ki, wi, fi):  # pragma: no cover - compiled
+    """Fill the 2-D array out with standard normals from stream i of state (N, 4), updated.
+
+    Per draw: 8 bits pick the layer, the 9th the sign, 52 bits the magnitude
+    ``x = rabs · w_layer``; accepted at once if ``rabs < ki[layer]``.
+    """
+    mask52 = np.uint64(0x000FFFFFFFFFFFFF)
     s0, s1, s2, s3 = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
     for a in range(out.shape[0]):
         for b in range(out.shape[1]):
             while True:
                 r, s0, s1, s2, s3 = _next(s0, s1, s2, s3)
-                idx = np.intp(r & np.uint64(0xFF))
-                r >>= np.uint64(8)
-                neg = (r & np.uint64(1)) != np.uint64(0)
-                rabs = (r >> np.uint64(1)) & mask52
-                x = float(np.int64(rabs)) * wi[idx]
-                if neg:
-                    x = -x
+                k9 = np.int64(r & np.uint64(0x1FF))
+                idx = k9 & 0xFF
+                rabs = np.int64((r >> np.uint64(9)) & mask52)
+                x = float(rabs) * wi[k9]
                 if rabs < ki[idx]:
                     break  # inside the next layer up: accept (~99 % of draws)
-                if idx == 0:
-                    # the tail beyond r: Marsaglia's exponential rejection
-                    while True:
-                        u1, s0, s1, s2, s3 = _next(s0, s1, s2, s3)
-                        u2, s0, s1, s2, s3 = _next(s0, s1, s2, s3)
-                        xx = -inv_r * math.log1p(-float(np.int64(u1 >> np.uint64(11))) * two_m53)
-                        yy = -math.log1p(-float(np.int64(u2 >> np.uint64(11))) * two_m53)
-                        if yy + yy > xx * xx:
-                            break
-                    x = -(ZIGGURAT_R + xx) if neg else ZIGGURAT_R + xx
-                    break
-                # the wedge of layer idx: accept under the density
-                u, s0, s1, s2, s3 = _next(s0, s1, s2, s3)
-                y = fi[idx] + (fi[idx - 1] - fi[idx]) * (float(np.int64(u >> np.uint64(11)))
-                                                         * two_m53)
-                if y < math.exp(-0.5 * x * x):
+                ok, x, s0, s1, s2, s3 = _slow_path(idx, k9 >= 256, x, s0, s1, s2, s3, fi)
+                if ok:
                     break
             out[a, b] = x
     state[i, 0], state[i, 1], state[i, 2], state[i, 3] = s0, s1, s2, s3
