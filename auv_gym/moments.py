@@ -28,19 +28,27 @@ Forces ``tau`` are held constant over each call. Two integrators:
   the upper triangle of P) with tight tolerances (rtol 1e-10, atol 1e-13 by default);
   output symmetric by construction and checked positive semi-definite.
 * :func:`propagate_moments` — the cheap step for an EKF's predict between measurements:
-  classical RK4 on flat numpy arrays, batch-capable, with the step size chosen from the
-  state so that ``h·ρ ≤ 0.05`` (ρ a bound on the spectral radius of J, see
-  :func:`_rk4_steps`); its local relative error is then of order (0.05)⁵/120 ≈ 3e-9
-  per step (the tests check it against :func:`predict` to 1e-9).
+  classical RK4 compiled with numba (a few microseconds per step), batch-capable, with
+  the step size chosen from the state so that ``h·ρ ≤ 0.05`` (ρ bounds the rates of
+  the system); its local relative error is then of order (0.05)⁵/120 ≈ 3e-9 per step
+  (the tests check it against :func:`predict`).
+
+Both integrators evaluate 5a/5b from term tables read off
+:func:`auv_gym.dynamics.hessian` (the drift is quadratic without linear part); the
+reference :func:`moment_rhs` uses :func:`~auv_gym.dynamics.drift`,
+:func:`~auv_gym.dynamics.jacobian` and :func:`~auv_gym.dynamics.hessian` directly, and
+the tests check that the two agree to rounding.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 from scipy.integrate import solve_ivp
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift, hessian, jacobian
@@ -56,6 +64,7 @@ __all__ = [
 ]
 
 _IU = np.triu_indices(STATE_DIM)
+_DIAG = np.arange(STATE_DIM)
 #: 6 mean entries + 21 upper-triangle covariance entries.
 N_UNKNOWNS = STATE_DIM + len(_IU[0])
 
@@ -97,6 +106,154 @@ def moment_rhs(
     JP = jacobian(mean, params) @ P
     dP = JP + np.swapaxes(JP, -1, -2) + diffusion_cov(noise, tau, params)
     return dmean, dP
+
+
+@lru_cache(maxsize=64)
+def _term_tables(params: VehicleParams) -> tuple[Array, Array, Array]:
+    """The quadratic drift's terms read off :func:`auv_gym.dynamics.hessian`.
+
+    The drift has no linear part, a_i(x) = tau_i/s_i + Σ_k K[k,i] x_{Pk[k,i]} x_{Qk[k,i]}
+    (one "slot" k per term, padded with zero coefficients), so a(x), J(x) and eq. 5a's
+    correction ½ Σ H_ipq P_pq = Σ_k K[k,i] P_{Pk,Qk} follow from these tables alone: no
+    second transcription of the drift. Returns (Pk, Qk, K), each of shape (slots, 6).
+    """
+    H = hessian(params)
+    rows: list[list[tuple[int, int, float]]] = [[] for _ in range(STATE_DIM)]
+    for i, p, q in zip(*np.nonzero(H)):
+        if p < q:
+            rows[i].append((int(p), int(q), float(H[i, p, q])))
+        elif p == q:
+            rows[i].append((int(p), int(p), 0.5 * float(H[i, p, p])))
+    width = max(1, max(len(r) for r in rows))
+    ps = np.zeros((width, STATE_DIM), dtype=np.int64)
+    qs = np.zeros((width, STATE_DIM), dtype=np.int64)
+    ks = np.zeros((width, STATE_DIM))
+    for i, r in enumerate(rows):
+        for k, (p, q, v) in enumerate(r):
+            ps[k, i], qs[k, i], ks[k, i] = p, q, v
+    for arr in (ps, qs, ks):
+        arr.flags.writeable = False
+    return ps, qs, ks
+
+
+@njit(cache=True)
+def _eval_nb(m, P, acc, Q, ps, qs, ks, second_order, dm, dP, J):  # pragma: no cover
+    """In place: dm, dP = eq. 5a/5b at (m, P) for one state (numba; see _term_tables)."""
+    n = m.shape[0]
+    for i in range(n):
+        dm[i] = acc[i]
+        for j in range(n):
+            J[i, j] = 0.0
+    for k in range(ps.shape[0]):
+        for i in range(n):
+            p = ps[k, i]
+            q = qs[k, i]
+            c = ks[k, i]
+            dm[i] += c * m[p] * m[q]
+            if second_order:
+                dm[i] += c * P[p, q]
+            J[i, p] += c * m[q]
+            J[i, q] += c * m[p]
+    for i in range(n):
+        for j in range(i, n):
+            acc_ij = Q[i, j]
+            for r in range(n):
+                acc_ij += J[i, r] * P[r, j] + P[i, r] * J[j, r]
+            dP[i, j] = acc_ij
+            dP[j, i] = acc_ij
+
+
+@njit(cache=True)
+def _rk4_nb(M, PP, ACC, QQ, ps, qs, ks, second_order, duration, max_step,
+            h_rho):  # pragma: no cover
+    """RK4 over ``duration`` for each row of a batch (M (B, 6), PP (B, 6, 6)), in place.
+
+    Step count per row: the largest h ≤ max_step with h·ρ ≤ h_rho, ρ = ‖J(m)‖_∞ +
+    sqrt(max diag P)·max_i Σ_pq |H_ipq| (see :func:`propagate_moments`).
+    """
+    n = M.shape[1]
+    dm = np.empty((4, n))
+    dP = np.empty((4, n, n))
+    J = np.empty((n, n))
+    mt = np.empty(n)
+    Pt = np.empty((n, n))
+    hsum = 0.0
+    for i in range(n):
+        row = 0.0
+        for k in range(ps.shape[0]):
+            row += 2.0 * abs(ks[k, i])
+        hsum = max(hsum, row)
+    for b in range(M.shape[0]):
+        m = M[b]
+        P = PP[b]
+        # step size from the state
+        rho = 0.0
+        for i in range(n):
+            for j in range(n):
+                J[i, j] = 0.0
+        for k in range(ps.shape[0]):
+            for i in range(n):
+                J[i, ps[k, i]] += ks[k, i] * m[qs[k, i]]
+                J[i, qs[k, i]] += ks[k, i] * m[ps[k, i]]
+        spread = 0.0
+        for i in range(n):
+            row = 0.0
+            for j in range(n):
+                row += abs(J[i, j])
+            rho = max(rho, row)
+            spread = max(spread, P[i, i])
+        rho += math.sqrt(max(spread, 0.0)) * hsum
+        h = max_step
+        if rho * h > h_rho:
+            h = h_rho / rho
+        nsteps = max(1, math.ceil(duration / h - 1e-12))
+        h = duration / nsteps
+        for _ in range(nsteps):
+            for s in range(4):
+                if s == 0:
+                    for i in range(n):
+                        mt[i] = m[i]
+                        for j in range(n):
+                            Pt[i, j] = P[i, j]
+                else:
+                    f = 0.5 * h if s < 3 else h
+                    for i in range(n):
+                        mt[i] = m[i] + f * dm[s - 1, i]
+                        for j in range(n):
+                            Pt[i, j] = P[i, j] + f * dP[s - 1, i, j]
+                _eval_nb(mt, Pt, ACC[b], QQ[b], ps, qs, ks, second_order, dm[s], dP[s], J)
+            w = h / 6.0
+            for i in range(n):
+                m[i] += w * (dm[0, i] + 2.0 * dm[1, i] + 2.0 * dm[2, i] + dm[3, i])
+                for j in range(n):
+                    P[i, j] += w * (dP[0, i, j] + 2.0 * dP[1, i, j] + 2.0 * dP[2, i, j]
+                                    + dP[3, i, j])
+
+
+@njit(cache=True)
+def _rhs_flat_nb(y, acc, Q, ps, qs, ks, second_order):  # pragma: no cover
+    """Flat right-hand side on the 27 unknowns (mean, P's upper triangle) for solve_ivp."""
+    n = 6
+    m = y[:n].copy()
+    P = np.empty((n, n))
+    idx = n
+    for i in range(n):
+        for j in range(i, n):
+            P[i, j] = y[idx]
+            P[j, i] = y[idx]
+            idx += 1
+    dm = np.empty(n)
+    dP = np.empty((n, n))
+    J = np.empty((n, n))
+    _eval_nb(m, P, acc, Q, ps, qs, ks, second_order, dm, dP, J)
+    out = np.empty(y.shape[0])
+    out[:n] = dm
+    idx = n
+    for i in range(n):
+        for j in range(i, n):
+            out[idx] = dP[i, j]
+            idx += 1
+    return out
 
 
 def pack(mean: npt.ArrayLike, P: npt.ArrayLike) -> Array:
@@ -277,22 +434,17 @@ def predict(
     _check_tolerances(rtol, atol)
     if isinstance(max_nfev, bool) or not isinstance(max_nfev, int) or max_nfev < 1:
         raise ValueError(f"max_nfev must be an integer >= 1, got {max_nfev!r}")
+    ps, qs, ks = _term_tables(params)
+    acc = tau * params.input_scale
     Q = diffusion_cov(noise, tau, params)
-    half_H = 0.5 * hessian(params) if second_order else None
-
+    so = bool(second_order)
     calls = [0]
 
     def rhs(_t: float, y: Array) -> Array:
         calls[0] += 1
         if calls[0] > max_nfev:
             raise _TooManySteps
-        m, P = unpack(y)
-        dm = drift(m, tau, params)
-        if half_H is not None:
-            dm = dm + np.einsum("ipq,pq->i", half_H, P)
-        JP = jacobian(m, params) @ P
-        dP = JP + JP.T + Q
-        return np.concatenate([dm, dP[_IU]])
+        return _rhs_flat_nb(y, acc, Q, ps, qs, ks, so)
 
     y0 = pack(x0, P0)
     t_end = float(t[-1])
@@ -334,25 +486,6 @@ def predict(
 RK4_H_RHO = 0.05
 
 
-def _rk4_steps(mean: Array, P: Array, params: VehicleParams, duration: float,
-               max_step: float) -> int:
-    """Number of equal RK4 steps over ``duration``.
-
-    ρ = max over the batch of the ∞-norm of J (a bound on its spectral radius, which sets
-    the local error of RK4 on the linear part, C (hρ)⁵/120) plus ‖P‖-driven growth of the
-    mean correction, which is of the same order; h is the largest step with h·ρ ≤ 0.05
-    and h ≤ max_step.
-    """
-    J = jacobian(mean, params)
-    rho = float(np.max(np.sum(np.abs(J), axis=-1))) if J.size else 0.0
-    # The mean correction couples P into the mean at the rate |H||P|/|mean|: bound it
-    # by the Jacobian at a state of size sqrt(max diag P) (the spread of the state).
-    spread = math.sqrt(max(0.0, float(np.max(np.diagonal(P, axis1=-2, axis2=-1)))))
-    rho += spread * float(np.max(np.sum(np.abs(hessian(params)), axis=(-1, -2))))
-    h = max_step if rho == 0.0 else min(max_step, RK4_H_RHO / rho)
-    return max(1, math.ceil(duration / h - 1e-12))
-
-
 def propagate_moments(
     mean: npt.ArrayLike,
     P: npt.ArrayLike,
@@ -368,12 +501,14 @@ def propagate_moments(
 ) -> tuple[Array, Array]:
     """Mean and covariance after ``duration`` s of eq. 5a/5b (an EKF predict step).
 
-    ``method="rk4"`` (default): classical fixed-step RK4 over ``n`` equal steps, with
-    h = duration/n the largest step with h·ρ ≤ 0.05 and h ≤ ``max_step`` (ρ bounds the
-    spectral radius of J, see :func:`_rk4_steps`). Works on batches: mean (..., 6),
-    P (..., 6, 6), tau broadcastable to mean, all rows sharing the step size. No scipy
-    overhead: about 4 × n evaluations of :func:`moment_rhs`. Measured against
-    :func:`predict` at rtol 1e-10, its relative error is below 1e-9 (tests).
+    ``method="rk4"`` (default): classical RK4 over ``n`` equal steps, compiled with numba,
+    with h = duration/n the largest step with h·ρ ≤ 0.05 (:data:`RK4_H_RHO`) and
+    h ≤ ``max_step``; ρ = ‖J(<x>)‖_∞ + sqrt(max_i P_ii)·max_i Σ_pq |∂²a_i/∂x_p∂x_q|
+    bounds the rate of the linear part and of the P-driven mean correction, so the local
+    error is of order (0.05)⁵/120 ≈ 3e-9 relative per step. Works on batches: mean
+    (..., 6), P (..., 6, 6), tau broadcastable to mean; each row picks its own n.
+    Measured against :func:`predict` (tests): relative error < 1e-9 over 500 steps of
+    0.02 s (a 50 Hz filter), < 1e-7 for one 10 s call, at paper-high and 10× paper-high.
     ``method="dop853"``: scipy's adaptive DOP853 with ``rtol``/``atol`` (single state only).
 
     Args:
@@ -406,7 +541,7 @@ def propagate_moments(
         raise ValueError(f"duration must be finite and >= 0, got {duration}")
     if not (math.isfinite(max_step) and max_step > 0):
         raise ValueError(f"max_step must be finite and > 0, got {max_step}")
-    if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(P))):
+    if not (np.isfinite(mean).all() and np.isfinite(P).all()):
         raise ValueError("mean and P must be finite")
     if duration == 0.0:
         return mean.copy(), 0.5 * (P + np.swapaxes(P, -1, -2))
@@ -419,18 +554,28 @@ def propagate_moments(
     if method != "rk4":
         raise ValueError(f"method must be 'rk4' or 'dop853', got {method!r}")
 
-    n = _rk4_steps(mean, P, params, duration, max_step)
-    h = duration / n
-    m, S = mean.copy(), 0.5 * (P + np.swapaxes(P, -1, -2))
-    for _ in range(n):
-        k1m, k1P = moment_rhs(m, S, tau, params, noise, second_order)
-        k2m, k2P = moment_rhs(m + 0.5 * h * k1m, S + 0.5 * h * k1P, tau, params, noise,
-                              second_order)
-        k3m, k3P = moment_rhs(m + 0.5 * h * k2m, S + 0.5 * h * k2P, tau, params, noise,
-                              second_order)
-        k4m, k4P = moment_rhs(m + h * k3m, S + h * k3P, tau, params, noise, second_order)
-        m = m + (h / 6.0) * (k1m + 2.0 * k2m + 2.0 * k3m + k4m)
-        S = S + (h / 6.0) * (k1P + 2.0 * k2P + 2.0 * k3P + k4P)
-    if not (np.all(np.isfinite(m)) and np.all(np.isfinite(S))):
+    ps, qs, ks = _term_tables(params)
+    g = noise.diag(tau, params)
+    if mean.shape == (STATE_DIM,) and tau.shape == (STATE_DIM,):  # the EKF's case
+        shape = mean.shape
+        m = mean.reshape(1, STATE_DIM).copy()
+        S = (0.5 * (P + P.T)).reshape(1, STATE_DIM, STATE_DIM)
+        acc = (tau * params.input_scale).reshape(1, STATE_DIM)
+        Q = np.diag(g * g).reshape(1, STATE_DIM, STATE_DIM)
+    else:
+        shape = np.broadcast_shapes(mean.shape, tau.shape)
+        m = np.array(np.broadcast_to(mean, shape)).reshape(-1, STATE_DIM)
+        S = np.array(np.broadcast_to(P, (*shape, STATE_DIM))).reshape(-1, STATE_DIM,
+                                                                       STATE_DIM)
+        S = 0.5 * (S + np.swapaxes(S, -1, -2))
+        acc = np.array(np.broadcast_to(tau * params.input_scale, shape)).reshape(-1, STATE_DIM)
+        gg = np.broadcast_to(g * g, shape).reshape(-1, STATE_DIM)
+        Q = np.zeros((gg.shape[0], STATE_DIM, STATE_DIM))
+        Q[:, _DIAG, _DIAG] = gg
+    _rk4_nb(m, S, acc, Q, ps, qs, ks, bool(second_order), duration, float(max_step),
+            RK4_H_RHO)
+    m = m.reshape(shape)
+    S = S.reshape((*shape, STATE_DIM))
+    if not (np.isfinite(m).all() and np.isfinite(S).all()):
         raise RuntimeError("propagate_moments produced non-finite values")
     return m, S

@@ -39,6 +39,7 @@ from auv_gym.noise import (
     ROUGH_SEA,
     AdditiveNoise,
     ForceProportionalNoise,
+    diffusion_cov,
 )
 
 V = PAPER_VEHICLE
@@ -265,6 +266,34 @@ def test_moment_rhs_is_batched_and_first_order_drops_the_hessian_term() -> None:
                      Ps[:, 0, 4] - Ps[:, 1, 3], c[0] * Ps[:, 4, 5], c[1] * Ps[:, 3, 5],
                      c[2] * Ps[:, 3, 4]], axis=-1)  # eq. 7's P-terms
     np.testing.assert_allclose(dm - dm1, corr, rtol=1e-12, atol=1e-18)
+
+
+def test_compiled_kernel_equals_moment_rhs() -> None:
+    # predict/propagate_moments evaluate 5a/5b from term tables read off the Hessian
+    # (numba); moment_rhs uses dynamics.drift/jacobian/hessian. Same numbers.
+    from auv_gym.moments import _rhs_flat_nb, _term_tables
+
+    rng = np.random.default_rng(5)
+    params = VehicleParams(80.0, 3.0, 4.0, 5.5)
+    ps, qs, ks = _term_tables(params)
+    for second_order in (True, False):
+        for _ in range(5):
+            m = rng.normal(0, 0.5, 6)
+            A = rng.normal(0, 0.1, (6, 6))
+            P = A @ A.T
+            tau = rng.normal(0, 3, 6)
+            noise = ForceProportionalNoise(tuple(rng.uniform(0, 0.3, 6)))
+            got = _rhs_flat_nb(pack(m, P), tau * params.input_scale,
+                               diffusion_cov(noise, tau, params), ps, qs, ks, second_order)
+            dm, dP = moment_rhs(m, P, tau, params, noise, second_order)
+            np.testing.assert_allclose(got, pack(dm, dP), rtol=1e-13, atol=1e-15)
+
+
+def test_predict_gives_up_instead_of_running_for_hours() -> None:
+    with pytest.raises(RuntimeError, match="gave up after 50 evaluations"):
+        predict(V, PAPER_LOW, PAPER_X0, TAU0, [100.0], max_nfev=50)
+    with pytest.raises(ValueError, match="max_nfev"):
+        predict(V, PAPER_LOW, PAPER_X0, TAU0, [1.0], max_nfev=0)
 
 
 def test_pack_unpack_roundtrip() -> None:
