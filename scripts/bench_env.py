@@ -9,13 +9,15 @@ and the ratios against the targets of the project's issue:
   native vector ≥ 50× SyncVectorEnv; single env within 3× of Pendulum-v1
   (i.e. Pendulum steps/s ÷ single env steps/s ≤ 3).
 
-Each figure is the best of ``--repeats`` timed runs (wall clock, ``time.perf_counter``) of
-``--seconds`` each, after a warm-up; actions are random, drawn before timing. Episodes that
-end are reset (single envs) or autoreset (vector envs), as in training.
+Each figure is the best of ``--repeats`` timed runs of ``--seconds`` each (wall clock,
+``time.perf_counter``, or with ``--clock cpu`` this process's CPU time, which is steadier
+when other jobs share the cores), after a warm-up; actions are random, drawn before
+timing. Episodes that end are reset (single envs) or autoreset (vector envs), as in
+training.
 
 Usage:
     .venv/bin/python scripts/bench_env.py [--num-envs 1024] [--seconds 2] [--repeats 3]
-        [--scheme sra|em] [--json]
+        [--scheme sra|em] [--clock wall|cpu] [--parallel] [--json]
 """
 
 from __future__ import annotations
@@ -33,9 +35,12 @@ import numpy as np
 
 import auv_gym  # noqa: F401  (registers AUVStabilize-v0)
 
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
+CLOCK = time.perf_counter
+
 
 def _rate(step: Callable[[int], None], seconds: float, repeats: int, per_call: int) -> float:
-    """Best calls/s × per_call over ``repeats`` runs of about ``seconds`` each."""
+    """Best calls/s × per_call over ``repeats`` runs of about ``seconds`` each (CLOCK)."""
     # calibrate the number of calls for one run
     t0 = time.perf_counter()
     n = 0
@@ -45,10 +50,10 @@ def _rate(step: Callable[[int], None], seconds: float, repeats: int, per_call: i
     calls = max(1, int(n * seconds / 0.2))
     best = 0.0
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         for k in range(calls):
             step(k)
-        best = max(best, calls / (time.perf_counter() - t0))
+        best = max(best, calls / (CLOCK() - t0))
     return best * per_call
 
 
@@ -95,8 +100,14 @@ def main() -> None:
     parser.add_argument("--parallel", action="store_true",
                         help="also time the native vector env with parallel=True (rows in "
                              "numba threads); pays only on otherwise idle cores")
+    parser.add_argument("--clock", default="wall", choices=sorted(CLOCKS),
+                        help="wall: time.perf_counter (default); cpu: time.process_time, "
+                             "steps per CPU-second of this process, steadier on a shared "
+                             "machine")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
+    global CLOCK
+    CLOCK = CLOCKS[args.clock]
     n, sec, rep = args.num_envs, args.seconds, args.repeats
     kw = {"scheme": args.scheme}
 
@@ -118,6 +129,7 @@ def main() -> None:
                    f"python {platform.python_version()}, numpy {np.__version__}",
         "load_average_1min": os.getloadavg()[0],
         "scheme": args.scheme,
+        "clock": args.clock,
         "num_envs": n,
         "single_env_steps_per_s": single,
         "pendulum_v1_steps_per_s": pendulum,
@@ -134,7 +146,8 @@ def main() -> None:
         print(json.dumps(res))
         return
     print(f"AUVStabilize-v0 env benchmark ({res['machine']}; load average "
-          f"{res['load_average_1min']:.1f}; scheme {args.scheme}; best of {rep} x {sec:g} s)")
+          f"{res['load_average_1min']:.1f}; scheme {args.scheme}; {args.clock} clock, best of "
+          f"{rep} x {sec:g} s)")
     print(f"  single env (gymnasium.make)        {single:12,.0f} steps/s")
     print(f"  Pendulum-v1 (gymnasium.make)       {pendulum:12,.0f} steps/s")
     print(f"  native vector env, {n:5d} envs      {native:12,.0f} env-steps/s")
