@@ -130,7 +130,7 @@ def test_evaluate_by_hand():
     x = np.zeros((2, 2, 6))
     x[:, :, 0] = 1.0  # vx off by 1 everywhere; P = I: NEES = 1 at every step
     runs = SimpleNamespace(
-        name="hand", times=times, x=x, P=np.broadcast_to(np.eye(6), (2, 2, 6, 6)),
+        name="hand", times=times, x=x, P=np.tile(np.eye(6), (2, 2, 1, 1)),
         nis={"dvl": np.array([[3.0], [1.0]])},
         log_likelihood={"dvl": np.array([[-1.0], [-3.0]])}, sensor_dims={"dvl": 3},
         predict_wall=np.array([1.0, 2.0, 9.0]), update_wall=np.array([4.0]),
@@ -146,6 +146,13 @@ def test_evaluate_by_hand():
     assert m.repairs == 3 and m.failures == 0
     d = m.as_dict()
     assert d["rmse"]["vx"] == pytest.approx(1.0) and d["anis"]["dvl"]["dim"] == 3
+    runs.x[:, 0, 0] = 5.0  # a transient at t = 0, left out by t_min
+    late = evaluate(runs, truth, t_min=0.5)
+    np.testing.assert_allclose(late.rmse, [1, 0, 0, 0, 0, 0])
+    assert late.nees.average.size == 1
+    assert evaluate(runs, truth).rmse[0] == pytest.approx(np.sqrt((25 + 1) / 2))
+    with pytest.raises(ValueError, match="t_min"):
+        evaluate(runs, truth, t_min=2.0)
 
 
 def test_predictor_vs_mc_accepts_the_right_gaussian_and_rejects_a_wrong_one():

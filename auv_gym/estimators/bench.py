@@ -83,8 +83,8 @@ class BenchmarkResult:
 
 def benchmark(sc: Scenario, estimators: Sequence[str] = ESTIMATORS, n_runs: int = 20,
               seed: int | None = 0, options: dict[str, dict[str, Any]] | None = None,
-              sensors: SensorSuite | None = None, truth: TruthSet | None = None
-              ) -> BenchmarkResult:
+              sensors: SensorSuite | None = None, truth: TruthSet | None = None,
+              t_min: float = 0.0) -> BenchmarkResult:
     """Run the named estimators on the same ``n_runs`` truth runs of ``sc``.
 
     Args:
@@ -96,6 +96,7 @@ def benchmark(sc: Scenario, estimators: Sequence[str] = ESTIMATORS, n_runs: int 
         sensors: a sub-suite of the scenario's sensors to use (e.g. one switched off);
             default all.
         truth: reuse already drawn truth runs of ``sc``.
+        t_min: score RMSE/NEES from this time on (see :func:`evaluate`).
     """
     unknown = [e for e in estimators if e not in ESTIMATORS]
     if unknown:
@@ -108,7 +109,7 @@ def benchmark(sc: Scenario, estimators: Sequence[str] = ESTIMATORS, n_runs: int 
     out: dict[str, EstimatorMetrics] = {}
     for name in estimators:
         est = make_estimator(name, sc, **opts.get(name, {}))
-        out[name] = evaluate(run_estimator(est, truth, sensors=sensors), truth)
+        out[name] = evaluate(run_estimator(est, truth, sensors=sensors), truth, t_min=t_min)
     return BenchmarkResult(scenario=sc, n_runs=truth.n_runs, seed=truth.seed, metrics=out)
 
 

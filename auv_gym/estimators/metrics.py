@@ -205,19 +205,28 @@ class EstimatorMetrics:
         }
 
 
-def evaluate(runs: Any, truth: Any, level: float = 0.95) -> EstimatorMetrics:
+def evaluate(runs: Any, truth: Any, level: float = 0.95, t_min: float = 0.0
+             ) -> EstimatorMetrics:
     """Metrics of an :class:`~auv_gym.estimators.runner.EstimatorRuns` on its truth set.
 
     Args:
         runs: the estimator's runs (x, P at the truth's evaluation times).
         truth: the :class:`~auv_gym.estimators.truth.TruthSet` they ran on.
         level: the two-sided level of the χ² bounds (0.95 in SPEC §6).
+        t_min: score RMSE and NEES only at evaluation times >= t_min (e.g. to leave out
+            the transient from the prior); NIS, log-likelihood and timings use all steps.
+            Failed updates (NaN NIS) are left out of ANIS and counted there; their
+            log-likelihood counts as 0 and the failures are reported.
     """
     if runs.x.shape != truth.states.shape:
         raise ValueError(f"runs ({runs.x.shape}) and truth ({truth.states.shape}) differ "
                          "in shape")
-    per_state, total = rmse(runs.x, truth.states)
-    ne = consistency(nees(runs.x, runs.P, truth.states), STATE_DIM, level)
+    keep = np.asarray(runs.times) >= float(t_min) - 1e-9
+    if not np.any(keep):
+        raise ValueError(f"t_min = {t_min} leaves no evaluation time")
+    x, P, xt = runs.x[:, keep], runs.P[:, keep], truth.states[:, keep]
+    per_state, total = rmse(x, xt)
+    ne = consistency(nees(x, P, xt), STATE_DIM, level)
     nis = {k: consistency(v, runs.sensor_dims[k], level) for k, v in runs.nis.items()}
     if runs.log_likelihood:
         ll_all = np.concatenate([v for v in runs.log_likelihood.values()], axis=1)
