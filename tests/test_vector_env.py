@@ -300,3 +300,19 @@ def test_disturbance_in_info_has_the_analytic_block_mean_variance():
     expect_cov = sigma**2 * cov_factor
     se = np.sqrt(expect**2 + expect_cov**2) / np.sqrt(4000)
     assert np.all(np.abs(cov - expect_cov) < 5 * se), (cov, expect_cov)
+
+
+def test_parallel_rows_give_identical_rollouts():
+    def run(parallel):
+        envs = make_vec(16, parallel=parallel, obs_mode="sensors", disturbance={"std": 1.0})
+        out = [envs.reset(seed=9)[0]]
+        rng = np.random.default_rng(0)
+        for _ in range(30):
+            out.append(envs.step(rng.uniform(-1, 1, (16, 6)).astype(np.float32))[0])
+        return np.array(out), envs.states
+
+    (o1, x1), (o2, x2) = run(False), run(True)
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(x1, x2)
+    with pytest.raises(ValueError, match="parallel"):
+        make_vec(2, parallel="yes")
