@@ -22,6 +22,14 @@ The paper's errata (SPEC §3) are corrected here:
 * erratum 3 — eq. 8 lists only the diagonal of 5b; the full symmetric 6×6 ``P``
   (21 unknowns) is propagated here, off-diagonal entries from 5b.
 
+Against the SDE itself (Monte Carlo with 2·10⁴ paths, ``python tests/test_moments.py``),
+for the paper's vehicle and x0 with tau = 0: at ``paper-low`` the predictor agrees within
+the Monte Carlo standard error up to t = 100 s; at ``paper-high`` up to about 75 s, and at
+100 s P22 is 10% low and P33 6% high; at 10× ``paper-high`` the linear-velocity means miss
+by about 0.1 standard deviations from t = 50 s and the variances by up to 10% at 100 s.
+The cause is the Gaussian closure: the spread of the angular rate integrates into a
+random rotation of the velocity of order a radian, which no Gaussian describes.
+
 Forces ``tau`` are held constant over each call. Two integrators:
 
 * :func:`predict` — the reference: scipy's adaptive DOP853 on the 6 + 21 unknowns (mean and
@@ -60,6 +68,7 @@ __all__ = [
     "pack",
     "predict",
     "propagate_moments",
+    "psd_tolerance",
     "unpack",
 ]
 
@@ -131,6 +140,15 @@ def _term_tables(params: VehicleParams) -> tuple[Array, Array, Array]:
     for i, r in enumerate(rows):
         for k, (p, q, v) in enumerate(r):
             ps[k, i], qs[k, i], ks[k, i] = p, q, v
+    # Guard the assumption "quadratic, no linear part" against the drift itself.
+    x = np.array([[0.3, -0.7, 1.1, -0.2, 0.5, 0.9], [-1.3, 0.4, 0.8, 1.7, -0.6, 0.1]])
+    quad = np.zeros_like(x)
+    for k in range(width):
+        quad += ks[k] * x[:, ps[k]] * x[:, qs[k]]
+    want = drift(x, np.zeros(STATE_DIM), params)
+    if not np.allclose(quad, want, rtol=1e-13, atol=1e-15):
+        raise RuntimeError("the drift is not the quadratic form of its Hessian; the "
+                           "moment kernels of auv_gym.moments need updating")
     for arr in (ps, qs, ks):
         arr.flags.writeable = False
     return ps, qs, ks

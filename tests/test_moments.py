@@ -219,10 +219,11 @@ def test_gaussian_closure_departs_from_monte_carlo_at_high_noise() -> None:
 
     Measured (2·10⁴ paths, SRA1 at dt = 0.02 and 0.005 alike): the linear-velocity means
     miss by up to 0.1 standard deviations (z ≈ 14) from t = 50 s, the variances by up to
-    ±10% at t = 100 s (P11 −9%, P33 +9%, P44 +10%); the angular-velocity means agree.
+    ±10% at t = 100 s (Monte Carlo relative to the predictor: P11 −7..−9%, P33 +9%,
+    P44 +10%); the angular-velocity means agree.
     The cause: the angular spread (σ_ω ≈ 0.1 rad/s) integrates to a random rotation of
     the velocity of order 1 rad, which no Gaussian captures. (At paper-high the same
-    mechanism gives P22 +9%, P33 −7% at t = 100 s.)
+    mechanism gives Monte Carlo P22 +10%, P33 −6% at t = 100 s.)
     """
     n = 10_000
     times = [50.0, 100.0]
@@ -429,8 +430,9 @@ def report(n: int = 20_000, dt: float = 0.01) -> None:  # pragma: no cover
         for k, t in enumerate(times):
             z_mean, z_cov = _z_scores(mc, sol, k, n)
             ratio = np.diag(mc.cov[k]) / np.diag(sol.cov[k])
-            print(f"  t = {t:5.0f}  P11 P22 P33 (predictor) "
-                  f"{np.array2string(np.diag(sol.cov[k])[:3], precision=4)}")
+            diag_pred = "  ".join(f"{v:.4e}" for v in np.diag(sol.cov[k])[:3])
+            diag_mc = "  ".join(f"{v:.4e}" for v in np.diag(mc.cov[k])[:3])
+            print(f"  t = {t:5.0f}  P11 P22 P33 predictor {diag_pred}; MC {diag_mc}")
             print(f"           var ratio MC/predictor {np.array2string(ratio, precision=3)}"
                   f" (SE {np.sqrt(2 / (n - 1)):.3f})")
             print(f"           mean z {np.array2string(z_mean, precision=1)}; "
