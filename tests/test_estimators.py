@@ -354,6 +354,21 @@ def test_estimators_repair_or_roll_back_instead_of_crashing(kind):
     assert est.t == pytest.approx(0.06)
 
 
+@pytest.mark.parametrize("kind", ["ekf2", "ukf", "predictor"])
+def test_known_initial_state_is_accepted(kind):
+    # The paper's setting: P0 = 0. The belief starts (lifted to the floor) without a
+    # repair or failure and follows eq. 5 from there.
+    sc = scenario("paper-high")
+    est = make_estimator(kind, sc)
+    est.reset(sc.m0, np.zeros((6, 6)))
+    for k in range(1, 51):  # the gyro's 50 Hz intervals
+        est.predict_to(k * 0.02)
+    assert est.repairs == 0 and est.failures == 0
+    ref = predict(sc.params, sc.noise, sc.m0, sc.tau_array, [1.0])
+    np.testing.assert_allclose(est.x, ref.mean[-1], atol=1e-9)
+    np.testing.assert_allclose(est.P, ref.cov[-1], atol=1e-4 * np.abs(ref.cov).max())
+
+
 def test_tiny_sensor_noise_is_survived_with_counts():
     # Sensors 10¹⁰ times more precise than the default: the UKF's P - K S Kᵀ cancels to
     # round-off and loses positive definiteness; it is repaired and counted, the run

@@ -125,8 +125,14 @@ class Estimator(abc.ABC):
 
     # -- public interface --------------------------------------------------------------
     def reset(self, x0: npt.ArrayLike, P0: npt.ArrayLike, t0: float = 0.0) -> None:
-        """Start from the belief N(x0, P0) at time t0; clears the counters."""
+        """Start from the belief N(x0, P0) at time t0; clears the counters.
+
+        P0 must be symmetric positive semi-definite; a singular P0 (e.g. 0: a known initial
+        state, as in the paper) is lifted to the eigenvalue floor of
+        :func:`~auv_gym.estimators.safety.repair_psd` (not counted as a repair).
+        """
         x0, P0 = check_belief(x0, P0)
+        P0, _ = repair_psd(P0)
         t0 = float(t0)
         if not math.isfinite(t0):
             raise ValueError(f"t0 must be finite, got {t0}")
@@ -135,7 +141,7 @@ class Estimator(abc.ABC):
         self.failures = 0
         self._reset(x0, P0)
         self._good = (np.array(self.x, dtype=np.float64).copy(), np.array(self.P).copy())
-        self._checked = (None, None)
+        self._checked = (self.x, self.P)
 
     def predict_to(self, t: float) -> None:
         """Advance the belief to time ``t`` (>= the current time) under the model."""
