@@ -13,7 +13,6 @@ from auv_gym.envs.kernel import (
     SCHEME_EM,
     SCHEME_SRA,
     advance,
-    fill_standard_normal,
     normals_per_substep,
     vehicle_arrays,
 )
@@ -136,15 +135,6 @@ def test_pose_matches_numpy_reference(rng):
     np.testing.assert_allclose(traj[:, -1], out)
     np.testing.assert_allclose(pose[:, :3], p, rtol=1e-12, atol=1e-13)
     np.testing.assert_allclose(pose[:, 3:], q, rtol=1e-12, atol=1e-13)
-
-
-def test_fill_standard_normal_is_numpys_stream():
-    a = np.random.default_rng(7)
-    b = np.random.default_rng(7)
-    out = np.empty(1001)
-    fill_standard_normal(a, out)
-    np.testing.assert_array_equal(out, b.standard_normal(1001))
-    np.testing.assert_array_equal(a.standard_normal(5), b.standard_normal(5))
 
 
 # ----- kinematics reference ----------------------------------------------------------------

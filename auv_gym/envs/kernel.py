@@ -11,8 +11,8 @@ One call advances a batch of rows over one control step: ``n_sub`` SDE substeps 
 against those references.
 
 Random numbers: :func:`advance` (the single env) takes every standard normal of the
-control step in ``z``, drawn by the caller from its ``np.random.Generator`` in one call
-(:func:`fill_standard_normal`, NumPy's own stream); :func:`advance_streams` (the vector
+control step in ``z``, drawn by the caller in one ``self.np_random.standard_normal``
+call; :func:`advance_streams` (the vector
 env) fills each row's ``z[i]`` from that row's xoshiro256** stream (:mod:`auv_gym.envs.rng`)
 just before advancing it. Both run the same per-row code, :func:`_advance_row`.
 
@@ -62,18 +62,6 @@ def normals_per_substep(has_noise: bool, scheme: int, has_disturbance: bool) -> 
     if has_disturbance:
         k += 6
     return k
-
-
-@njit(cache=True)
-def fill_standard_normal(rng, out):  # pragma: no cover - compiled
-    """Fill the 1-D array out with rng.standard_normal() draws, in order.
-
-    Numba's ``np.random.Generator`` support reproduces NumPy's stream exactly, so this equals
-    ``out[:] = rng.standard_normal(out.size)`` (and advances ``rng`` the same way), about
-    three times faster for large batches.
-    """
-    for i in range(out.size):
-        out[i] = rng.standard_normal()
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
