@@ -94,10 +94,11 @@ class SB3Policy:
         with torch.no_grad():
             a = policy._predict(torch.as_tensor(o.reshape(-1, self.obs_dim)),
                                 deterministic=True).numpy()
-        space = self.model.action_space
         if policy.squash_output:
             a = policy.unscale_action(a)
-        a = np.clip(a, space.low, space.high).astype(np.float32)
+        # the model's action box may be wider than the env's (action_margin): the env
+        # clips to [-1, 1], so clip here, where the controllers' interface promises it
+        a = np.clip(a, -1.0, 1.0).astype(np.float32)
         return a[0] if single else a
 
     def __call__(self, obs: npt.ArrayLike, info: dict[str, Any] | None = None) -> np.ndarray:

@@ -51,7 +51,10 @@ ENV_ID = "AUVStabilize-v0"
 ALGOS = ("sac", "ppo")
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: Keys of a hyperparameter entry that configure the run, not the algorithm's constructor.
-RUN_KEYS = ("n_timesteps", "n_envs", "normalize", "eval_freq", "n_eval_episodes")
+RUN_KEYS = ("n_timesteps", "n_envs", "normalize", "eval_freq", "n_eval_episodes",
+            "action_margin")
+#: Hyperparameters that may be zoo-style linear schedules, ``"lin_<initial value>"``.
+SCHEDULE_KEYS = ("learning_rate", "clip_range")
 #: activation_fn names accepted in policy_kwargs.
 ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu", "silu")
 #: Offset of the eval env's seed from the training seed.
@@ -116,6 +119,55 @@ def _policy_kwargs(raw: Any) -> dict[str, Any]:
     return kw
 
 
+def linear_schedule(value: Any, name: str) -> Any:
+    """A number, or ``"lin_X"`` (zoo style): X decayed linearly to 0 over training."""
+    if isinstance(value, str):
+        if not value.startswith("lin_"):
+            raise ValueError(f"hyperparams: {name} must be a number or 'lin_<value>', "
+                             f"got {value!r}")
+        try:
+            start = float(value[4:])
+        except ValueError:
+            raise ValueError(f"hyperparams: {name}: bad schedule {value!r}") from None
+
+        def schedule(progress_remaining: float) -> float:
+            return progress_remaining * start
+
+        return schedule
+    return value
+
+
+def widen_actions(venv: Any, margin: float) -> Any:
+    """The agent's view of the env with its action box widened to ±(1 + margin).
+
+    The env clips actions to [-1, 1] (and its reward penalizes the clipped action), so
+    this changes nothing in the task; it lets a squashed policy (SAC's tanh) reach the
+    actuator limits exactly with a finite pre-activation, which a bang-bang-like optimal
+    control from far away needs. ``margin = 0`` returns ``venv`` unchanged.
+    """
+    from gymnasium import spaces
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    if not (isinstance(margin, int | float) and 0 <= margin < 10):
+        raise ValueError(f"hyperparams: action_margin must be in [0, 10), got {margin!r}")
+    if margin == 0:
+        return venv
+    low = venv.action_space.low * (1.0 + margin)
+    high = venv.action_space.high * (1.0 + margin)
+
+    class WidenedActions(VecEnvWrapper):
+        def __init__(self, v: Any) -> None:
+            super().__init__(v, action_space=spaces.Box(low, high, dtype=np.float32))
+
+        def reset(self) -> Any:
+            return self.venv.reset()
+
+        def step_wait(self) -> Any:
+            return self.venv.step_wait()
+
+    return WidenedActions(venv)
+
+
 def package_versions() -> dict[str, str]:
     """Versions of Python and of :data:`VERSION_PACKAGES` (``"missing"`` if absent)."""
     out = {"python": platform.python_version()}
@@ -135,14 +187,15 @@ def vecnormalize_path(model_path: str | os.PathLike[str]) -> Path:
 
 
 def make_vec_env(n_envs: int, seed: int, env_kwargs: dict[str, Any],
-                 normalize: dict[str, Any] | None, gamma: float, training: bool = True
-                 ) -> Any:
+                 normalize: dict[str, Any] | None, gamma: float, training: bool = True,
+                 action_margin: float = 0.0) -> Any:
     """The SB3 adapter over the native vector env, in VecMonitor (and VecNormalize)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from auv_gym.envs.sb3 import AUVStabilizeSB3VecEnv
 
-    venv: Any = VecMonitor(AUVStabilizeSB3VecEnv(n_envs, seed=seed, **env_kwargs))
+    base = widen_actions(AUVStabilizeSB3VecEnv(n_envs, seed=seed, **env_kwargs), action_margin)
+    venv: Any = VecMonitor(base)
     if normalize is not None:
         kw = {"norm_obs": True, "norm_reward": False, "gamma": gamma, **normalize}
         if not training:
@@ -312,7 +365,7 @@ def train(
             ``seed + EVAL_SEED_OFFSET``).
         noise: a ``--noise`` value of ``auv-gym evaluate`` (``paper-high``, ``rough-sea``,
             ``force-proportional``, ``correlated``, ...).
-        out: output directory (default ``runs/<algo>-<seed>``).
+        out: output directory (default ``results/runs/<algo>-<seed>``).
         hyperparams: the entry to use (default :func:`load_hyperparams(algo)`).
         overrides: keys replacing those of ``hyperparams`` (e.g. a smaller net for tests).
         eval_freq: timesteps between evaluations (default the YAML's; 0 disables them).
@@ -355,11 +408,17 @@ def train(
                       else eval_freq, 0)
     n_eval = _check_int("n_eval_episodes", hp.get("n_eval_episodes", 10)
                         if n_eval_episodes is None else n_eval_episodes, 1)
+    margin = hp.get("action_margin", 0.0)
+    if isinstance(margin, bool) or not (isinstance(margin, int | float) and 0 <= margin < 10):
+        raise ValueError(f"hyperparams: action_margin must be in [0, 10), got {margin!r}")
     algo_kwargs = {k: v for k, v in hp.items() if k not in RUN_KEYS}
+    for key in SCHEDULE_KEYS:
+        if key in algo_kwargs:
+            algo_kwargs[key] = linear_schedule(algo_kwargs[key], key)
     policy = algo_kwargs.pop("policy", "MlpPolicy")
     algo_kwargs["policy_kwargs"] = _policy_kwargs(algo_kwargs.get("policy_kwargs"))
     gamma = float(algo_kwargs.get("gamma", 0.99))
-    out_dir = Path(out) if out is not None else Path("runs") / f"{algo}-{seed}"
+    out_dir = Path(out) if out is not None else Path("results") / "runs" / f"{algo}-{seed}"
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in OUTPUT_FILES:  # a previous run's outputs would be mistaken for this one's
         (out_dir / name).unlink(missing_ok=True)
@@ -368,11 +427,12 @@ def train(
     torch.set_num_threads(torch_threads)
     set_random_seed(seed)
     random.seed(seed)
-    train_env = make_vec_env(n_envs, seed, env_kwargs, normalize, gamma, training=True)
+    train_env = make_vec_env(n_envs, seed, env_kwargs, normalize, gamma, training=True,
+                             action_margin=margin)
     eval_env = None
     if freq > 0:
         eval_env = make_vec_env(min(n_eval, 10), seed + EVAL_SEED_OFFSET, env_kwargs,
-                                normalize, gamma, training=False)
+                                normalize, gamma, training=False, action_margin=margin)
     cls = SAC if algo == "sac" else PPO
     curves = _Curves(out_dir / "train.rrd", f"{algo} seed {seed}") if log_curves else None
     t0 = time.perf_counter()
@@ -425,3 +485,42 @@ def train(
     (out_dir / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n")
     return TrainResult(out_dir, best if best.is_file() else None, last, meta, model,
                        train_env if normalize is not None else None)
+
+
+def export_model(run_dir: str | os.PathLike[str], dest: str | os.PathLike[str], *,
+                 which: str = "best", command: str | None = None) -> dict[str, Any]:
+    """Copy a run's model and statistics to ``dest.zip`` / ``dest_vecnormalize.pkl`` and
+    record how it was made in ``dest.json`` (the run's metadata.json, plus what was copied).
+
+    Args:
+        run_dir: a :func:`train` output directory.
+        dest: destination path without suffix, e.g. ``baselines/models/sac_auvstabilize``.
+        which: ``"best"`` (best deterministic evaluation) or ``"last"``.
+        command: the export command, recorded.
+
+    Returns:
+        The dict written to ``dest.json``.
+    """
+    import shutil
+
+    if which not in ("best", "last"):
+        raise ValueError(f"which must be 'best' or 'last', got {which!r}")
+    run = Path(run_dir)
+    src = run / f"{which}_model.zip"
+    if not src.is_file():
+        raise ValueError(f"{src}: no such model (did the run evaluate?)")
+    meta = json.loads((run / "metadata.json").read_text())
+    d = Path(str(dest).removesuffix(".zip"))
+    d.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src, d.with_name(d.name + ".zip"))
+    vn = vecnormalize_path(src)
+    files = [d.name + ".zip"]
+    if vn.is_file():
+        shutil.copyfile(vn, d.with_name(d.name + VECNORM_SUFFIX))
+        files.append(d.name + VECNORM_SUFFIX)
+    meta["exported"] = {"from": str(src), "which": which, "files": files,
+                        "export_command": command}
+    if which == "best" and meta.get("eval"):
+        meta["exported"]["timestep"] = meta["eval"].get("best_timestep")
+    d.with_name(d.name + ".json").write_text(json.dumps(meta, indent=2) + "\n")
+    return meta

@@ -22,13 +22,14 @@ from auv_gym.commands.evaluate import evaluate_policy, load_policy
 from auv_gym.rerun_log import RecordingReader
 from baselines.evaluate_table import DEFAULT_AGENTS, paired_difference, run_table
 from baselines.policy import detect_algo, load_sb3_policy
-from baselines.train import ENV_ID, load_hyperparams, train
+from baselines.train import ENV_ID, linear_schedule, load_hyperparams, train
 
 TINY = {
     "sac": {"n_timesteps": 300, "policy": "MlpPolicy", "n_envs": 2,
             "normalize": {"norm_obs": True, "norm_reward": False},
             "eval_freq": 200, "n_eval_episodes": 2, "learning_starts": 100,
             "batch_size": 32, "buffer_size": 1000, "gradient_steps": 1,
+            "learning_rate": "lin_0.001", "action_margin": 0.1,
             "policy_kwargs": {"net_arch": [16]}},
     "ppo": {"n_timesteps": 256, "policy": "MlpPolicy", "n_envs": 4,
             "normalize": {"norm_obs": True, "norm_reward": True},
@@ -94,12 +95,29 @@ def test_saved_model_round_trip_gives_the_same_actions(tmp_path: Path):
     assert detect_algo(res.last_model) == "sac"
     obs = np.random.default_rng(0).uniform(-0.5, 0.5, (64, 6)).astype(np.float32)
     expected, _ = res.model.predict(res.vec_normalize.normalize_obs(obs), deterministic=True)
+    # the agent's box is widened by action_margin = 0.1; the env (and the policy) clip
+    np.testing.assert_array_equal(res.model.action_space.high, np.full(6, 1.1, np.float32))
+    expected = np.clip(expected, -1.0, 1.0)
     np.testing.assert_array_equal(policy.select_action(obs), expected)
     # one observation at a time, as the evaluation loop calls it
     np.testing.assert_allclose(policy.select_action(obs[5]), expected[5], atol=1e-6)
     np.testing.assert_array_equal(policy.vecnormalize.obs_rms.mean,
                                   res.vec_normalize.obs_rms.mean)
     assert policy.vecnormalize.training is False and policy.vecnormalize.norm_reward is False
+
+
+def test_linear_schedule_and_bad_hyperparams(tmp_path: Path):
+    sched = linear_schedule("lin_0.5", "learning_rate")
+    assert sched(1.0) == 0.5 and sched(0.25) == 0.125
+    assert linear_schedule(3e-4, "learning_rate") == 3e-4
+    with pytest.raises(ValueError, match="learning_rate"):
+        linear_schedule("cos_0.5", "learning_rate")
+    with pytest.raises(ValueError, match="action_margin"):
+        train("sac", hyperparams={**TINY["sac"], "action_margin": -1}, out=tmp_path,
+              progress=False)
+    with pytest.raises(ValueError, match="normalize"):
+        train("sac", hyperparams={**TINY["sac"], "normalize": "yes"}, out=tmp_path,
+              progress=False)
 
 
 def _params(model) -> dict[str, torch.Tensor]:
@@ -211,6 +229,8 @@ def test_table_cells_equal_auv_gym_evaluate(tmp_path: Path, capsys: pytest.Captu
     for name in ("zero", "lqr"):
         t, vx = rec.scalars(f"policy/{name}/state/v/vx", timeline="sim_time")
         assert t.size == 301 and t[-1] == pytest.approx(30.0)
+        if name == "lqr":  # stabilized: the noise keeps it within a few mm/s of rest
+            assert abs(vx[-1]) < 0.02
     # same seed, same initial state for both policies
     x0 = [rec.scalars(f"policy/{n}/state/v/vx", timeline="sim_time")[1][0]
           for n in ("zero", "lqr")]

@@ -36,7 +36,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--noise", default="paper-high", metavar="|".join(NOISE_CHOICES),
                    help="process noise of the training env (default paper-high, eq. 10)")
     p.add_argument("--out", default=None, metavar="DIR",
-                   help="output directory (default runs/<algo>-<seed>)")
+                   help="output directory (default results/runs/<algo>-<seed>)")
     p.add_argument("--hyperparams", default=None, metavar="FILE",
                    help="zoo-style YAML keyed by env id (default "
                         "baselines/hyperparams/<algo>.yml)")

@@ -10,10 +10,10 @@ AUVStabilize-v0:
     norm_reward: true
   eval_freq: 50000
   n_eval_episodes: 20
-  n_steps: 256
-  batch_size: 256
+  n_steps: 512
+  batch_size: 512
   n_epochs: 10
-  learning_rate: 0.0003
+  learning_rate: lin_0.0003
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2

@@ -1,0 +1,60 @@
+"""Train the shipped RL policies and export them to ``baselines/models/`` (documented command).
+
+For each ``--algo`` (default: sac, ppo) this runs exactly
+
+    auv-gym train --algo ALGO --seed SEED --noise NOISE --out results/runs/ALGO-SEED --no-progress
+
+(the hyperparameters of ``baselines/hyperparams/ALGO.yml``), then copies the run's best
+model (best deterministic evaluation) and its VecNormalize statistics to
+``baselines/models/ALGO_auvstabilize{.zip,_vecnormalize.pkl}`` with a ``.json`` beside them
+recording the seed, the commands, the package versions and the training time.
+
+With ``--export-only`` it skips training and exports existing runs.
+
+Usage:
+    .venv/bin/python scripts/train_baselines.py [--algo sac --algo ppo] [--seed 0]
+        [--noise paper-high] [--export-only]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from auv_gym.cli import main as cli_main
+from baselines.train import export_model
+
+MODELS = Path(__file__).resolve().parents[1] / "baselines" / "models"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--algo", action="append", choices=("sac", "ppo"), default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--noise", default="paper-high")
+    p.add_argument("--suffix", default="", help="appended to the exported name")
+    p.add_argument("--export-only", action="store_true")
+    args = p.parse_args(argv)
+    cmd = " ".join(shlex.quote(a) for a in [".venv/bin/python", "scripts/train_baselines.py",
+                                            *(sys.argv[1:] if argv is None else argv)])
+    for algo in args.algo or ["sac", "ppo"]:
+        out = f"results/runs/{algo}-{args.seed}" + (f"-{args.noise}"
+                                                     if args.noise != "paper-high" else "")
+        train_argv = ["train", "--algo", algo, "--seed", str(args.seed), "--noise",
+                      args.noise, "--out", out, "--no-progress"]
+        if not args.export_only:
+            print("auv-gym " + " ".join(train_argv), flush=True)
+            rc = cli_main(train_argv)
+            if rc != 0:
+                return rc
+        meta = export_model(out, MODELS / f"{algo}_auvstabilize{args.suffix}", command=cmd)
+        print(f"exported {out}/best_model.zip -> baselines/models/{algo}_auvstabilize"
+              f"{args.suffix}.zip (step {meta['exported'].get('timestep')}, trained "
+              f"{meta['wall_time_s']} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
