@@ -26,7 +26,12 @@ import numpy as np
 import numpy.typing as npt
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
-from auv_gym.estimators.safety import is_positive_definite, repair_psd, symmetrize
+from auv_gym.estimators.safety import (
+    _repair_finite,
+    is_positive_definite,
+    repair_psd,
+    symmetrize,
+)
 from auv_gym.noise import NoiseModel, diffusion_cov
 from auv_gym.sensors import Sensor
 
@@ -235,7 +240,7 @@ class Estimator(abc.ABC):
             self._set_belief(gx.copy(), gP + self.Qc * dt, True)
             self._checked = (self.x, self.P)
             return
-        P_fixed, repaired = repair_psd(P)
+        P_fixed, repaired = _repair_finite(P)
         if repaired:
             self.repairs += 1
         self._set_belief(x, P_fixed, repaired)

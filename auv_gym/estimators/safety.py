@@ -62,7 +62,13 @@ def repair_psd(
     if not (floor_rel >= 0 and floor_abs > 0):
         raise ValueError(f"floor_rel must be >= 0 and floor_abs > 0, got {floor_rel}, "
                          f"{floor_abs}")
-    S = symmetrize(P)
+    return _repair_finite(P, floor_rel, floor_abs)
+
+
+def _repair_finite(P: Array, floor_rel: float = FLOOR_REL,
+                   floor_abs: float = FLOOR_ABS) -> tuple[Array, bool]:
+    """:func:`repair_psd` for a square finite float64 matrix (no argument checks)."""
+    S = 0.5 * (P + P.T)
     if is_positive_definite(S):
         return S, False
     lam, V = np.linalg.eigh(S)

@@ -40,6 +40,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+from numba import njit
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift, jacobian
 from auv_gym.estimators.base import Estimator
@@ -103,6 +104,19 @@ def _expm_series(A: Array, n_terms: int) -> Array:
     return out
 
 
+@njit(cache=True)
+def _q_series(Jh: Array, X0: Array, n_terms: int) -> Array:  # pragma: no cover (numba)
+    """Σ_{k=0}^{n_terms} h^{k+1}/(k+1)! L^k(Qc) with X0 = Qc h, Jh = J h (compiled: this
+    sum is most of the shared cost of a UKF predict)."""
+    X = X0.copy()
+    Q = X0.copy()
+    for k in range(1, n_terms + 1):
+        JX = Jh @ X
+        X = (JX + JX.T) * (1.0 / (k + 1))
+        Q = Q + X
+    return Q
+
+
 def _van_loan(J: npt.ArrayLike, Qc: npt.ArrayLike, dt: float,
               with_phi: bool) -> tuple[Array | None, Array]:
     J = np.asarray(J, dtype=np.float64)
@@ -114,18 +128,14 @@ def _van_loan(J: npt.ArrayLike, Qc: npt.ArrayLike, dt: float,
     s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
     h = dt / 2**s
     Jh = J * h
-    # Terms shrink like (‖J‖₁ h)^k / k! relative to the first; stop below 1e-17.
+    # Terms shrink like (‖J‖₁ h)^k / k! relative to the first (≈ the sum); stop once they
+    # fall below the unit round-off 2⁻⁵³, where adding them no longer changes the sum.
     a = norm / 2**s
     n_terms, size = 1, 1.0
-    while size > 1e-17 and n_terms < 30:
+    while size > 2.0**-53 and n_terms < 30:
         n_terms += 1
         size *= a / n_terms
-    X = Qc * h  # h^{k+1}/(k+1)! L^k(Qc), k = 0
-    Q = X
-    for k in range(1, n_terms + 1):
-        JX = Jh @ X
-        X = (JX + JX.T) * (1.0 / (k + 1))
-        Q = Q + X
+    Q = _q_series(np.ascontiguousarray(Jh), np.ascontiguousarray(Qc * h), n_terms)
     Phi = _expm_series(Jh, n_terms) if (with_phi or s > 0) else None
     for _ in range(s):
         assert Phi is not None
