@@ -41,8 +41,9 @@ class SDEEnsembleKF(Estimator, EnsembleKalmanFilter):
         n_members: ensemble size, >= 10.
         dt: largest SDE step, s.
         scheme: "sra" (default) or "em".
-        seed: seed of the estimator's generator (re-seeded by nothing: successive runs
-            continue the stream).
+        seed: seed of the estimator's generator, drawn from at reset (initial members),
+            predict (Brownian increments) and update (perturbed observations); successive
+            runs continue the stream, so a benchmark is reproducible as a whole.
         name: report label.
     """
 
