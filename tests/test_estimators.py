@@ -294,6 +294,21 @@ def test_asynchronous_sensors_and_switching_one_off(truths):
         run_estimator(est, truth, sensors=SensorSuite(dvl=dvl(rate_hz=2.0), gyro=None))
 
 
+def test_runner_records_at_coarse_times_and_updates_in_between(truths):
+    truth = truths["paper-high"]
+    sc = truth.scenario
+    est = ContinuousDiscreteEKF(sc.params, sc.noise, sc.tau_array)
+    full = run_filter(est, truth.times, truth.run_measurements(0), sc.sensors,
+                      truth.x0_mean, truth.P0)
+    coarse_t = np.array([0.0, 0.5, 1.0, T_END])
+    coarse = run_filter(est, coarse_t, truth.run_measurements(0), sc.sensors,
+                        truth.x0_mean, truth.P0)
+    assert coarse.x.shape == (4, 6) and coarse.nis["gyro"].size == 50 * T_END
+    idx = np.searchsorted(truth.times, coarse_t - 1e-9)
+    np.testing.assert_allclose(coarse.x, full.x[idx], atol=1e-15)
+    np.testing.assert_allclose(coarse.nis["dvl"], full.nis["dvl"], rtol=1e-12)
+
+
 def test_truth_readings_and_initial_states_have_the_stated_law():
     sc = scenario("paper-high").replace(t_end=1.0)
     truth = simulate_truth(sc, 400, seed=9)
