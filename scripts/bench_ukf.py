@@ -8,7 +8,7 @@ sigma point. The script checks that both give the same prior, then times
 for the whole predict and for the process model (``compute_process_sigmas``) alone.
 
     .venv/bin/python scripts/bench_ukf.py [--steps 400] [--repeats 7] [--dt 0.02]
-        [--max-step 0.02] [--json]
+        [--max-step 0.02] [--clock wall|cpu] [--json]
 """
 
 from __future__ import annotations
@@ -23,25 +23,28 @@ import numpy as np
 
 from auv_gym.estimators import BatchedUKF, scenario
 
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
+clock = time.perf_counter
+
 
 def time_predicts(ukf: BatchedUKF, x0: np.ndarray, P0: np.ndarray, steps: int,
                   dt: float) -> float:
     """Seconds per predict_to call, over ``steps`` consecutive intervals of ``dt``."""
     ukf.reset(x0, P0)
-    t0 = time.perf_counter()
+    t0 = clock()
     for k in range(1, steps + 1):
         ukf.predict_to(k * dt)
-    return (time.perf_counter() - t0) / steps
+    return (clock() - t0) / steps
 
 
 def time_process_model(ukf: BatchedUKF, x0: np.ndarray, P0: np.ndarray, steps: int,
                        dt: float) -> float:
     """Seconds per ``compute_process_sigmas`` call alone (the part that differs)."""
     ukf.reset(x0, P0)
-    t0 = time.perf_counter()
+    t0 = clock()
     for _ in range(steps):
         ukf.compute_process_sigmas(dt)
-    return (time.perf_counter() - t0) / steps
+    return (clock() - t0) / steps
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,8 +55,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dt", type=float, default=0.02, help="interval per predict, s "
                     "(0.02 = the 50 Hz gyro)")
     ap.add_argument("--max-step", type=float, default=0.02, help="RK4 substep, s")
+    ap.add_argument("--clock", choices=sorted(CLOCKS), default="wall",
+                    help="wall (perf_counter) or cpu (process time: steadier on a shared, "
+                         "loaded machine)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    global clock
+    clock = CLOCKS[args.clock]
     for name in ("steps", "repeats"):
         if getattr(args, name) < 1:
             ap.error(f"--{name} must be >= 1")
@@ -83,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     fx_stock = statistics.median(fx_times[False])
     out = {
         "scenario": sc.name,
+        "clock": args.clock,
         "sigma_points": make[True].points_fn.num_sigmas(),
         "dt_s": args.dt,
         "rk4_substeps": int(np.ceil(args.dt / args.max_step - 1e-12)),
@@ -99,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.write(json.dumps(out) + "\n")
     else:
         print(f"UKF predict on {sc.name}, {out['sigma_points']} sigma points, "
-              f"interval {args.dt} s, {out['rk4_substeps']} RK4 substep(s)")
+              f"interval {args.dt} s, {out['rk4_substeps']} RK4 substep(s), "
+              f"{args.clock} clock")
         print(f"  filterpy stock per-sigma loop : {out['stock_loop_us_per_predict']:9.1f} µs")
         print(f"  batched (one vectorised call) : {out['batched_us_per_predict']:9.1f} µs")
         print(f"  speed-up                      : {out['speedup']:9.2f}×")
