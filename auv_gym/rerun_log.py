@@ -468,10 +468,10 @@ def _quat_xyzw(q_wxyz: Array) -> Array:
     return q[:, [1, 2, 3, 0]]  # Rerun stores (x, y, z, w)
 
 
-def _trail_strips(pos: Array, max_points: int) -> list[Array]:
-    """For each step k, the path 0..k (at most ``max_points`` points, last point exact)."""
+def _trail_strips(pos: Array, max_points: int, start: int = 0) -> list[Array]:
+    """For each step k >= start, the path 0..k (at most ``max_points`` points, last exact)."""
     strips = []
-    for k in range(pos.shape[0]):
+    for k in range(start, pos.shape[0]):
         if k + 1 <= max_points:
             strips.append(pos[: k + 1])
         else:
@@ -510,15 +510,21 @@ def log_states(
     step_offset: int = 0,
     prefix: str = "",
     label: str = "",
+    style: bool = True,
 ) -> None:
-    """Log a state trajectory (T, 6) as six scalar series ``<root>/v/vx`` … ``<root>/omega/r``."""
+    """Log a state trajectory (T, 6) as six scalar series ``<root>/v/vx`` … ``<root>/omega/r``.
+
+    ``style=False`` leaves out the static series names and colours (already sent by an
+    earlier call for the same entities).
+    """
     stream = _stream(rec)
     x = _as_2d("states", states, None, len(STATE_NAMES))
     t, s = _times_steps(x.shape[0], times, steps, step_offset)
     idx = _indexes(t, s)
     for i, name in enumerate(STATE_NAMES):
         ent = _join(prefix, state_entity(i, root))
-        _series_style(stream, ent, f"{label}{name}", _STATE_COLORS[i])
+        if style:
+            _series_style(stream, ent, f"{label}{name}", _STATE_COLORS[i])
         _send_scalar(stream, ent, idx, x[:, i])
 
 
@@ -540,6 +546,7 @@ def log_episode(
     obs_names: Sequence[str] | None = None,
     velocity_scale: float = 2.0,
     trail_max_points: int = 500,
+    first_point: int = 0,
 ) -> None:
     """Log one episode (or trajectory) as columns: one ``send_columns`` per entity.
 
@@ -569,6 +576,12 @@ def log_episode(
         obs_names: Names of the observation components (default ``o0 …``).
         velocity_scale: Length in metres of the velocity arrow per m/s (and per rad/s).
         trail_max_points: Points per trail strip (older points are thinned beyond this).
+        first_point: Points ``0 … first_point - 1`` (and the transitions between them) were
+            logged before, by an earlier call with the same episode's arrays cut at
+            ``first_point`` (an episode sent in segments while it runs): only the rest is
+            sent, i.e. points from ``first_point`` and transitions from ``first_point - 1``
+            (the one that ends at it); the trail still starts at point 0, and the static
+            styling is not sent again. 0 (default) sends everything.
 
     Raises:
         ValueError: Inconsistent lengths or shapes, non-finite values (naming the argument).
@@ -586,10 +599,17 @@ def log_episode(
         raise ValueError("times: need at least one of times, states, observations, "
                          "positions_ned, quaternions")
     t, s = _times_steps(n, times, steps, step_offset)
-    idx = _indexes(t, s)
+    p0 = int(first_point)
+    if not 0 <= p0 < n:
+        raise ValueError(f"first_point: must be in 0..{n - 1} (the points given), got "
+                         f"{first_point}")
+    q0 = max(p0 - 1, 0)  # first transition to send
+    style = p0 == 0
+    idx = _indexes(None if t is None else t[p0:], s[p0:])
     if n >= 2:
-        idx_from = _indexes(None if t is None else t[:-1], s[:-1])  # transitions, at t_i
-        idx_to = _indexes(None if t is None else t[1:], s[1:])  # rewards, at t_{i+1}
+        idx_from = _indexes(None if t is None else t[q0:-1], s[q0:-1])  # transitions, at t_i
+        idx_to = _indexes(None if t is None else t[q0 + 1:], s[q0 + 1:])  # rewards, t_{i+1}
+    send_transitions = n >= 2 and n - 1 > q0
     if int(trail_max_points) < 2:
         raise ValueError(f"trail_max_points: must be >= 2, got {trail_max_points}")
     if not (np.isfinite(velocity_scale) and velocity_scale > 0):
@@ -598,7 +618,8 @@ def log_episode(
     x = None
     if states is not None:
         x = _as_2d("states", states, n, len(STATE_NAMES))
-        log_states(stream, t, x, steps=s, prefix=prefix)
+        log_states(stream, None if t is None else t[p0:], x[p0:], steps=s[p0:], prefix=prefix,
+                   style=style)
     if observations is not None:
         o = _as_2d("observations", observations, n, None)
         names = list(obs_names) if obs_names is not None else [f"o{j}" for j in range(o.shape[1])]
@@ -606,8 +627,9 @@ def log_episode(
             raise ValueError(f"obs_names: expected {o.shape[1]} names, got {len(names)}")
         for j, nm in enumerate(names):
             ent = _join(prefix, f"{OBS}/{_check_name('obs_names', nm)}")
-            _series_style(stream, ent, nm, _PALETTE[j % len(_PALETTE)])
-            _send_scalar(stream, ent, idx, o[:, j])
+            if style:
+                _series_style(stream, ent, nm, _PALETTE[j % len(_PALETTE)])
+            _send_scalar(stream, ent, idx, o[p0:, j])
     transitions = {"actions": actions, "tau": tau, "rewards": rewards}
     for name, a in transitions.items():
         if a is not None and int(np.shape(a)[0]) != n - 1:
@@ -625,47 +647,56 @@ def log_episode(
             raise ValueError(f"action_names: expected {a.shape[1]} names, got {len(names)}")
         for j, nm in enumerate(names):
             ent = _join(prefix, f"{ACTION}/{_check_name('action_names', nm)}")
-            _series_style(stream, ent, nm, _PALETTE[j % len(_PALETTE)])
-            _send_scalar(stream, ent, idx_from, a[:, j])
+            if style:
+                _series_style(stream, ent, nm, _PALETTE[j % len(_PALETTE)])
+            if send_transitions:
+                _send_scalar(stream, ent, idx_from, a[q0:, j])
     if tau is not None and n >= 2:
         f = _as_2d("tau", tau, n - 1, len(INPUT_NAMES))
         for j, nm in enumerate(INPUT_NAMES):
             ent = _join(prefix, tau_entity(j))
-            _series_style(stream, ent, f"{nm} [{INPUT_UNITS[j]}]", _STATE_COLORS[j])
-            _send_scalar(stream, ent, idx_from, f[:, j])
+            if style:
+                _series_style(stream, ent, f"{nm} [{INPUT_UNITS[j]}]", _STATE_COLORS[j])
+            if send_transitions:
+                _send_scalar(stream, ent, idx_from, f[q0:, j])
     if rewards is not None and n >= 2:
         r = _as_1d("rewards", rewards)
         ent = _join(prefix, REWARD)
-        _series_style(stream, ent, "reward", (230, 170, 30))
-        _send_scalar(stream, ent, idx_to, r)
+        if style:
+            _series_style(stream, ent, "reward", (230, 170, 30))
+        if send_transitions:
+            _send_scalar(stream, ent, idx_to, r[q0:])
 
     if positions_ned is None and quaternions is None:
         return
-    log_static_geometry(stream, prefix=prefix)
+    if style:
+        log_static_geometry(stream, prefix=prefix)
     pos = (_as_2d("positions_ned", positions_ned, n, 3) if positions_ned is not None
            else np.zeros((n, 3)))
-    cols: dict[str, Any] = {"translation": pos}
+    cols: dict[str, Any] = {"translation": pos[p0:]}
     if quaternions is not None:
-        q = _quat_xyzw(_as_2d("quaternions", quaternions, n, 4))
+        q = _quat_xyzw(_as_2d("quaternions", quaternions, n, 4)[p0:])
         cols["quaternion"] = q
     stream.send_columns(_join(prefix, AUV), indexes=idx,
                         columns=rr.Transform3D.columns(**cols), strict=True)
     if positions_ned is not None:
-        strips = _trail_strips(pos, int(trail_max_points))
-        stream.log(_join(prefix, TRAIL), rr.LineStrips3D.from_fields(
-            colors=[(90, 200, 250)], radii=[-1.5]), static=True, strict=True)
+        strips = _trail_strips(pos, int(trail_max_points), start=p0)
+        if style:
+            stream.log(_join(prefix, TRAIL), rr.LineStrips3D.from_fields(
+                colors=[(90, 200, 250)], radii=[-1.5]), static=True, strict=True)
         stream.send_columns(_join(prefix, TRAIL), indexes=idx,
                             columns=rr.LineStrips3D.columns(strips=strips), strict=True)
     if x is not None:
-        stream.log(_join(prefix, AUV_VELOCITY), rr.Arrows3D.from_fields(
-            colors=[(250, 120, 30)], labels=["v"]), static=True, strict=True)
+        if style:
+            stream.log(_join(prefix, AUV_VELOCITY), rr.Arrows3D.from_fields(
+                colors=[(250, 120, 30)], labels=["v"]), static=True, strict=True)
+            stream.log(_join(prefix, AUV_ANGULAR_VELOCITY), rr.Arrows3D.from_fields(
+                colors=[(200, 80, 220)], labels=["ω"]), static=True, strict=True)
         stream.send_columns(_join(prefix, AUV_VELOCITY), indexes=idx,
-                            columns=rr.Arrows3D.columns(vectors=velocity_scale * x[:, :3]),
+                            columns=rr.Arrows3D.columns(vectors=velocity_scale * x[p0:, :3]),
                             strict=True)
-        stream.log(_join(prefix, AUV_ANGULAR_VELOCITY), rr.Arrows3D.from_fields(
-            colors=[(200, 80, 220)], labels=["ω"]), static=True, strict=True)
         stream.send_columns(_join(prefix, AUV_ANGULAR_VELOCITY), indexes=idx,
-                            columns=rr.Arrows3D.columns(vectors=velocity_scale * x[:, 3:]),
+                            columns=rr.Arrows3D.columns(vectors=velocity_scale * x[p0:, 3:]),
                             strict=True)
 
 
@@ -1005,8 +1036,13 @@ class EpisodeBuffer:
             out[key] = arr[:n].copy()
         return out
 
-    def log(self, rec: Recording | rr.RecordingStream, **kwargs: Any) -> None:
-        """Send the episode to ``rec`` with :func:`log_episode` (``kwargs`` pass through)."""
+    def log(self, rec: Recording | rr.RecordingStream, *, first_point: int = 0,
+            **kwargs: Any) -> None:
+        """Send the episode to ``rec`` with :func:`log_episode` (``kwargs`` pass through).
+
+        ``first_point > 0`` sends only what came after an earlier ``log`` of the first
+        ``first_point`` points (see :func:`log_episode`).
+        """
         a = self.arrays()
         obs = a.get("obs")
         if obs is not None:
@@ -1017,7 +1053,7 @@ class EpisodeBuffer:
         log_episode(rec, a.get("time"), a.get("state"), actions=act, tau=a.get("tau"),
                     rewards=a.get("reward"), observations=obs,
                     positions_ned=a.get("position_ned"), quaternions=a.get("quaternion"),
-                    **kwargs)
+                    first_point=first_point, **kwargs)
 
 
 def write_episode(path: str | os.PathLike[str], buffer: EpisodeBuffer, *,
@@ -1037,36 +1073,57 @@ class EpisodeRecorder:
     wrapper) holds: :meth:`begin` at reset, :meth:`step` per step (numpy copies only),
     :meth:`end` when the episode terminates or is truncated, :meth:`close` with the env. A
     :meth:`begin` while an episode is open writes that episode first (cut short by a reset);
-    :meth:`close` writes a partial episode. Rerun is imported when the first file is written.
+    :meth:`close` writes a partial episode. Rerun is imported when the first file is opened.
+
+    By default (``flush_every=None``) an episode lives in memory until it ends and is then
+    written in one go, so a process killed mid-episode loses that episode. With
+    ``flush_every=N`` the file (``<name>.rrd.partial`` until the episode ends) is opened
+    when the episode reaches N steps, and every N steps (and at :meth:`flush`) the steps
+    not yet sent are sent as columns and flushed to disk: a kill then loses at most the
+    last N - 1 steps, and :func:`recover` (or :class:`RecordingReader`) reads the rest.
+    Either way the finished file holds the same rows.
 
     Args:
         directory: Where the files go (created when the first one is written).
         name_prefix: File name prefix.
         blueprint: Blueprint kind or object of every file (default ``"episode"``).
+        flush_every: Send and flush the episode every this many steps (>= 1), or None.
         log_kwargs: Passed on to :func:`log_episode` (e.g. ``action_names``).
 
     Attributes:
-        paths: The files written so far, in order.
+        paths: The files finished so far, in order.
     """
 
     def __init__(self, directory: str | os.PathLike[str], name_prefix: str = "episode", *,
                  blueprint: rrb.Blueprint | BlueprintKind | None = "episode",
-                 **log_kwargs: Any) -> None:
+                 flush_every: int | None = None, **log_kwargs: Any) -> None:
         if not isinstance(name_prefix, str) or not _NAME_RE.match(name_prefix):
             raise ValueError(f"name_prefix: must be a non-empty name of letters, digits, "
                              f"'_', '-', '.', got {name_prefix!r}")
+        if flush_every is not None and (isinstance(flush_every, bool)
+                                        or not isinstance(flush_every, int | np.integer)
+                                        or flush_every < 1):
+            raise ValueError(f"flush_every: must be an integer >= 1 or None, got "
+                             f"{flush_every!r}")
         self.directory = Path(directory)
         self.name_prefix = name_prefix
         self.blueprint = blueprint
+        self.flush_every = None if flush_every is None else int(flush_every)
         self.log_kwargs = log_kwargs
         self.buffer = EpisodeBuffer()
         self.paths: list[Path] = []
         self._open = False
+        self._rec: Recording | None = None
+        self._sent_points = 0  # points of the open episode already sent to self._rec
+        self._sent_steps = 0
 
     @property
     def episode_index(self) -> int:
         """Index ``k`` of the next file to be written."""
         return len(self.paths)
+
+    def _path(self) -> Path:
+        return self.directory / f"{self.name_prefix}-{self.episode_index}.rrd"
 
     def begin(self, **points: Any) -> None:
         """Start an episode with its reset point (see :meth:`EpisodeBuffer.start`)."""
@@ -1078,18 +1135,44 @@ class EpisodeRecorder:
         """Record one step (see :meth:`EpisodeBuffer.step`); ignored when no episode is open."""
         if self._open:
             self.buffer.step(**values)
+            if self.flush_every is not None and \
+                    len(self.buffer) - self._sent_steps >= self.flush_every:
+                self.flush()
+
+    def flush(self) -> None:
+        """Send the open episode's new steps to its ``.partial`` file and flush it to disk.
+
+        Opens the file on the first call of an episode; does nothing without a new step.
+        """
+        if not self._open or len(self.buffer) == self._sent_steps:
+            return
+        if self._rec is None:
+            k = self.episode_index
+            self._rec = Recording(self._path(), recording_name=f"{self.name_prefix} {k}",
+                                  blueprint=self.blueprint)
+        self.buffer.log(self._rec, first_point=self._sent_points, **self.log_kwargs)
+        self._rec.flush()
+        self._sent_points = self.buffer.n_points
+        self._sent_steps = len(self.buffer)
 
     def end(self) -> Path | None:
         """Write the open episode (if it has a step) to its file; returns the path or None."""
         path = None
         if self._open and len(self.buffer) > 0:
-            k = self.episode_index
-            path = write_episode(self.directory / f"{self.name_prefix}-{k}.rrd", self.buffer,
-                                 recording_name=f"{self.name_prefix} {k}",
-                                 blueprint=self.blueprint, **self.log_kwargs)
+            if self.flush_every is None:
+                k = self.episode_index
+                path = write_episode(self._path(), self.buffer,
+                                     recording_name=f"{self.name_prefix} {k}",
+                                     blueprint=self.blueprint, **self.log_kwargs)
+            else:
+                self.flush()
+                assert self._rec is not None
+                path = self._rec.close()
             self.paths.append(path)
         self.buffer.clear()
         self._open = False
+        self._rec = None
+        self._sent_points = self._sent_steps = 0
         return path
 
     def close(self) -> None:
