@@ -62,7 +62,7 @@ def test_registration_idempotent_and_namespaced_make():
     assert spec.max_episode_steps == 300
     env = gym.make("auv_gym:AUVStabilize-v0")
     assert isinstance(env.unwrapped, auv_gym.envs.AUVStabilizeEnv)
-    assert env.unwrapped.metadata["render_modes"] == []
+    assert env.unwrapped.metadata["render_modes"] == ["rerun"]
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))
@@ -249,12 +249,13 @@ def test_bad_kwargs_raise_clear_error_at_make(kwargs, match):
         gym.make(ENV_ID, **kwargs)
 
 
-def test_no_render_modes_yet():
-    """metadata['render_modes'] is honest (empty); asking for one is an error."""
+def test_unknown_render_mode_is_an_error():
+    """metadata['render_modes'] is honest (only "rerun", tests/test_rerun_sources.py);
+    asking for another is an error."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # Gymnasium's own "not in render_modes" warning
         with pytest.raises(ValueError, match="render_mode"):
-            gym.make(ENV_ID, render_mode="rerun")
+            gym.make(ENV_ID, render_mode="human")
 
 
 def test_presets_custom_gamma_and_vehicle_are_used():

@@ -3,21 +3,32 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+import os
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from auv_gym.dynamics import STATE_DIM, Array
+from auv_gym.dynamics import STATE_DIM, STATE_NAMES, Array
 from auv_gym.envs.config import StabilizeConfig, parse_x0
 from auv_gym.envs.kernel import advance
 from auv_gym.envs.kinematics import IDENTITY_QUATERNION
 from auv_gym.envs.sensing import HeldSensors
 
+if TYPE_CHECKING:
+    from auv_gym.rerun_log import EpisodeRecorder
+
 #: Observation bounds are this factor times the lost-control limits.
 OBS_LIMIT_FACTOR = 2.0
+
+#: Render modes: ``"rerun"`` writes each episode to its own Rerun recording.
+RENDER_MODES = ("rerun",)
+#: Default folder of the ``render_mode="rerun"`` recordings (``rerun_dir``).
+DEFAULT_RERUN_DIR = "runs/rerun"
+#: Default number of steps between two flushes of the open episode (``rerun_flush_every``).
+DEFAULT_RERUN_FLUSH_EVERY = 50
 
 
 def observation_bounds(cfg: StabilizeConfig) -> tuple[Array, Array]:
@@ -40,6 +51,35 @@ def observation_space(cfg: StabilizeConfig) -> spaces.Box:
     """The single-env observation space of a configuration (see the env docstring)."""
     low, high = observation_bounds(cfg)
     return spaces.Box(low, high, dtype=np.float32)
+
+
+def obs_names(cfg: StabilizeConfig) -> list[str]:
+    """Names of the observation components (entities ``obs/<name>`` of a recording)."""
+    if cfg.obs_mode == "sensors":
+        return [f"{n}_reading" for n in STATE_NAMES] + [f"{n}_fresh" for n in STATE_NAMES]
+    return list(STATE_NAMES)
+
+
+def check_render_args(render_mode: Any, rerun_dir: Any, rerun_flush_every: Any) -> None:
+    """Validate ``render_mode``, ``rerun_dir`` and ``rerun_flush_every`` (ValueError names it)."""
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be None or one of {list(RENDER_MODES)}, got "
+                         f"{render_mode!r}")
+    if not isinstance(rerun_dir, str | os.PathLike) or not str(rerun_dir):
+        raise ValueError(f"rerun_dir must be a non-empty path, got {rerun_dir!r}")
+    if isinstance(rerun_flush_every, bool) or not isinstance(rerun_flush_every, int | np.integer) \
+            or rerun_flush_every < 1:
+        raise ValueError(f"rerun_flush_every must be an integer >= 1, got "
+                         f"{rerun_flush_every!r}")
+
+
+def make_recorder(cfg: StabilizeConfig, rerun_dir: str | os.PathLike[str],
+                  flush_every: int) -> EpisodeRecorder:
+    """The per-episode Rerun recorder of ``render_mode="rerun"`` (imports no Rerun yet)."""
+    from auv_gym.rerun_log import EpisodeRecorder
+
+    return EpisodeRecorder(rerun_dir, "episode", blueprint="episode",
+                           flush_every=int(flush_every), obs_names=obs_names(cfg))
 
 
 def action_space() -> spaces.Box:
@@ -187,25 +227,51 @@ class AUVStabilizeEnv(gym.Env[np.ndarray, np.ndarray]):
     | obs_mode           | "state"                 | "state" or "sensors"                      |
     | sensors            | SensorSuite()           | auv_gym.sensors.SensorSuite               |
     | disturbance        | None                    | OUDisturbance or {"std", "correlation_time"}|
-    | render_mode        | None                    | no render modes yet                       |
+    | render_mode        | None                    | None or "rerun" (see Rendering)           |
+    | rerun_dir          | "runs/rerun"            | folder of the "rerun" recordings          |
+    | rerun_flush_every  | 50                      | steps between flushes of an open episode  |
 
     Force-proportional noise scales with the commanded forces (actuator noise): row i of b
     is ``rel_i |tau_i| / m`` (or ``/ I``), SPEC §1. ``reset(options=...)`` accepts
     ``{"x0": 6 numbers}``.
 
+    ## Rendering
+
+    ``render_mode="rerun"`` writes every episode to its own Rerun recording,
+    ``<rerun_dir>/episode-<k>.rrd`` (k = 0, 1, … per env instance; an existing file of the
+    same name is replaced), with the project's entity tree and "episode" blueprint
+    (:mod:`auv_gym.rerun_log`): the 3-D vehicle (``world/auv`` from ``position_ned`` and
+    ``quaternion``, its trail and velocity arrows), ``state/…`` (``info["state"]``),
+    ``obs/…``, ``action/…`` (the clipped action), ``tau/…``, ``reward``, on the
+    ``sim_time`` (``info["time"]``) and ``step`` timelines. An episode starts at
+    ``reset`` and ends at termination, at the next ``reset`` (truncation by ``TimeLimit``
+    happens outside the env) or at ``close``; only episodes with at least one step are
+    written. While it runs, the file is ``episode-<k>.rrd.partial``: every
+    ``rerun_flush_every`` steps, and at every ``render()``, the new steps are sent as
+    columns and flushed to disk, so a killed process leaves a readable prefix
+    (``auv-gym view`` recovers it). ``render()`` returns None in both modes. With
+    ``render_mode=None`` nothing is recorded, no buffer exists and Rerun is not imported;
+    ``rerun_dir`` and ``rerun_flush_every`` are then only validated. Replay with
+    ``auv-gym view runs/rerun/episode-0.rrd``.
+
     ## Version History
 
-    * v0: Initial version (SPEC §7).
+    * v0: Initial version (SPEC §7). ``render_mode="rerun"`` (with ``rerun_dir`` and
+      ``rerun_flush_every``) added without a version bump: the dynamics, spaces, rewards
+      and info are unchanged.
     """
 
-    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 10}  # noqa: RUF012
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES),  # noqa: RUF012
+                                "render_fps": 10}
 
-    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode must be None (no render modes yet), got "
-                             f"{render_mode!r}")
+    def __init__(self, render_mode: str | None = None, *,
+                 rerun_dir: str | os.PathLike[str] = DEFAULT_RERUN_DIR,
+                 rerun_flush_every: int = DEFAULT_RERUN_FLUSH_EVERY, **kwargs: Any) -> None:
+        check_render_args(render_mode, rerun_dir, rerun_flush_every)
         self.render_mode = render_mode
         self.config = cfg = StabilizeConfig.from_kwargs(**kwargs)
+        self._recorder = (make_recorder(cfg, rerun_dir, rerun_flush_every)
+                          if render_mode == "rerun" else None)
         self.observation_space = observation_space(cfg)
         self.action_space = action_space()
         self._obs_low, self._obs_high = observation_bounds(cfg)
@@ -272,7 +338,12 @@ class AUVStabilizeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._steps = 0
         self._lost = False
         self._ready = True
-        return self._obs(), self._info()
+        obs, info = self._obs(), self._info()
+        if self._recorder is not None:  # ends (writes) an episode cut short first
+            self._recorder.begin(time=info["time"], state=info["state"], obs=obs,
+                                 position_ned=info["position_ned"],
+                                 quaternion=info["quaternion"])
+        return obs, info
 
     def step(
         self, action: npt.ArrayLike
@@ -306,7 +377,36 @@ class AUVStabilizeEnv(gym.Env[np.ndarray, np.ndarray]):
         cfg = self.config
         self._lost = terminated = speed > cfg.max_speed or rate > cfg.max_angular_rate
         reward = -(float(self._weights @ (x * x)) + cfg.action_weight * float(a @ a))
-        return self._obs(), reward, terminated, False, self._info()
+        obs, info = self._obs(), self._info()
+        if self._recorder is not None:
+            self._recorder.step(action=a, reward=reward, tau=info["tau"], time=info["time"],
+                                state=info["state"], obs=obs,
+                                position_ned=info["position_ned"],
+                                quaternion=info["quaternion"])
+            if terminated:
+                self._recorder.end()
+        return obs, reward, terminated, False, info
+
+    def render(self) -> None:
+        """``"rerun"``: send the open episode's new steps to its file and flush it; None.
+
+        The recordings are written as the episodes run (see Rendering in the class
+        docstring); ``render()`` only forces the open episode to disk now. With
+        ``render_mode=None`` it does nothing. Returns None in both modes.
+        """
+        if self._recorder is not None:
+            self._recorder.flush()
+
+    def close(self) -> None:
+        """Finish the open episode's recording (``render_mode="rerun"``), if any."""
+        if self._recorder is not None:
+            self._recorder.close()
+        super().close()
+
+    @property
+    def recordings(self) -> list[Any]:
+        """Paths of the finished episode recordings (``render_mode="rerun"``; else empty)."""
+        return [] if self._recorder is None else list(self._recorder.paths)
 
     # ----- helpers -----------------------------------------------------------------------
     def _obs(self) -> np.ndarray:

@@ -18,6 +18,7 @@ depend on the thread schedule. Rows are statistically, not bitwise, equal to sin
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import numpy as np
@@ -32,7 +33,16 @@ from auv_gym.envs.kernel import advance_streams, advance_streams_parallel
 from auv_gym.envs.kinematics import IDENTITY_QUATERNION
 from auv_gym.envs.rng import FI, KI, WI, fill_rows, seed_streams
 from auv_gym.envs.sensing import HeldSensors
-from auv_gym.envs.stabilize import action_space, observation_bounds, observation_space
+from auv_gym.envs.stabilize import (
+    DEFAULT_RERUN_DIR,
+    DEFAULT_RERUN_FLUSH_EVERY,
+    RENDER_MODES,
+    action_space,
+    check_render_args,
+    make_recorder,
+    observation_bounds,
+    observation_space,
+)
 
 
 @njit(cache=True)
@@ -93,23 +103,37 @@ class AUVStabilizeVectorEnv(VectorEnv):
     (N, 6) initial states, ``"reset_mask"`` (N,) bool to reset only those rows (the others
     keep their state and stream; the seed, if given, reseeds the generator first).
 
+    ``render_mode="rerun"`` records row 0 only, exactly as the single env records its
+    episodes (``<rerun_dir>/episode-<k>.rrd``, flushed every ``rerun_flush_every`` steps
+    and at ``render()``; see Rendering in
+    :class:`~auv_gym.envs.stabilize.AUVStabilizeEnv`): an episode of row 0 begins at a
+    ``reset`` that resets it and at its autoreset step, and ends in the step that
+    terminates or truncates it, or at ``close``. One row is what a viewer replays usefully
+    (the others are statistically the same); logging all N rows would cost N times as
+    much. Only ``reset``/``step`` record: the SB3 adapter, which drives
+    :meth:`reset_rows` and :meth:`advance` directly, records nothing.
+
     Args:
         num_envs: number of rows N >= 1.
         max_episode_steps: horizon in control steps, or None.
-        render_mode: must be None.
+        render_mode: None or ``"rerun"`` (row 0 recorded).
         parallel: step the rows in parallel threads (``NUMBA_NUM_THREADS`` of them); the
             results are identical. Off by default: it pays only on otherwise idle cores.
+        rerun_dir: folder of the ``"rerun"`` recordings.
+        rerun_flush_every: steps between two flushes of row 0's open episode.
         **kwargs: the configuration of the single env (see its docstring).
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012
-        "render_modes": [],
+        "render_modes": list(RENDER_MODES),
         "render_fps": 10,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 300,
-                 render_mode: str | None = None, parallel: bool = False,
+                 render_mode: str | None = None, parallel: bool = False, *,
+                 rerun_dir: str | os.PathLike[str] = DEFAULT_RERUN_DIR,
+                 rerun_flush_every: int = DEFAULT_RERUN_FLUSH_EVERY,
                  **kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
                 or num_envs < 1:
@@ -120,9 +144,7 @@ class AUVStabilizeVectorEnv(VectorEnv):
         ):
             raise ValueError(f"max_episode_steps must be an integer >= 1 or None, "
                              f"got {max_episode_steps!r}")
-        if render_mode is not None:
-            raise ValueError(f"render_mode must be None (no render modes yet), got "
-                             f"{render_mode!r}")
+        check_render_args(render_mode, rerun_dir, rerun_flush_every)
         if not isinstance(parallel, bool):
             raise ValueError(f"parallel must be True or False, got {parallel!r}")
         self.render_mode = render_mode
@@ -131,6 +153,8 @@ class AUVStabilizeVectorEnv(VectorEnv):
         self.num_envs = n = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.config = cfg = StabilizeConfig.from_kwargs(**kwargs)
+        self._recorder = (make_recorder(cfg, rerun_dir, rerun_flush_every)
+                          if render_mode == "rerun" else None)
 
         self.single_observation_space = observation_space(cfg)
         self.single_action_space = action_space()
@@ -197,7 +221,10 @@ class AUVStabilizeVectorEnv(VectorEnv):
         self.reset_rows(mask, x0)
         self._prev_done[mask] = False
         self._ready = True
-        return self._obs(), self._info()
+        obs, info = self._obs(), self._info()
+        if self._recorder is not None and mask[0]:
+            self._record(obs, info, None)
+        return obs, info
 
     def step(
         self, actions: npt.ArrayLike
@@ -210,7 +237,38 @@ class AUVStabilizeVectorEnv(VectorEnv):
             terminated[reset] = False
             truncated[reset] = False
         self._prev_done = terminated | truncated
-        return self._obs(), reward, terminated, truncated, self._info()
+        obs, info = self._obs(), self._info()
+        if self._recorder is not None:
+            self._record(obs, info, None if reset[0] else float(reward[0]))
+            if self._prev_done[0]:
+                self._recorder.end()
+        return obs, reward, terminated, truncated, info
+
+    def _record(self, obs: np.ndarray, info: dict[str, Any], reward: float | None) -> None:
+        """Row 0 to the recorder: a new episode (``reward`` None) or one more step."""
+        rec = self._recorder
+        assert rec is not None
+        points = {"time": float(info["time"][0]), "state": info["state"][0], "obs": obs[0],
+                  "position_ned": info["position_ned"][0], "quaternion": info["quaternion"][0]}
+        if reward is None:
+            rec.begin(**points)  # ends (writes) an episode cut short first
+        else:
+            rec.step(action=self._a[0], reward=reward, tau=info["tau"][0], **points)
+
+    def render(self) -> None:
+        """``"rerun"``: send row 0's open episode to its file and flush it; returns None."""
+        if self._recorder is not None:
+            self._recorder.flush()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Finish row 0's open episode recording (``render_mode="rerun"``), if any."""
+        if self._recorder is not None:
+            self._recorder.close()
+
+    @property
+    def recordings(self) -> list[Any]:
+        """Paths of row 0's finished episode recordings (``render_mode="rerun"``)."""
+        return [] if self._recorder is None else list(self._recorder.paths)
 
     # ----- building blocks (also used by the SB3 adapter) --------------------------------
     def reset_rows(self, mask: npt.NDArray[np.bool_], x0: Array | None = None) -> None:
