@@ -24,6 +24,15 @@ noise plus an Ornstein–Uhlenbeck disturbance with stationary std 10 % of ``tau
 
 Policies are looked up by :func:`load_policy`: the classical controllers by name, saved
 stable-baselines3 models (``--policy path/to/model.zip``) through :mod:`baselines.policy`.
+
+``--rerun FILE.rrd`` also writes the first ``--rerun-episodes`` K episodes (default 1) to
+one Rerun recording, episode k under the entity prefix ``episode-<k>/`` (the project's
+episode tree: ``episode-<k>/world/auv``, ``episode-<k>/state/v/vx``, …,
+``episode-<k>/action/X`` (the action as applied, clipped to [-1, 1]),
+``episode-<k>/tau/…``, ``episode-<k>/obs/…``, ``episode-<k>/reward``), with one tab per
+episode in its blueprint (:func:`episodes_blueprint`). One file, because the viewer then
+scrubs every episode on the same ``sim_time`` cursor and one ``auv-gym view FILE.rrd``
+opens them all. The metrics are unchanged: the recording only watches the episodes.
 """
 
 from __future__ import annotations
@@ -183,6 +192,11 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--obs", default="state", metavar="state|sensors",
                    help="observation mode of the env (default state)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    from auv_gym.commands._rerun import add_rerun_option
+
+    add_rerun_option(p, "the first --rerun-episodes episodes (one tab each)")
+    p.add_argument("--rerun-episodes", default="1", metavar="K",
+                   help="episodes in the --rerun recording, 1 <= K <= N (default 1)")
     p.set_defaults(run=run)
 
 
@@ -207,13 +221,22 @@ def run(args: argparse.Namespace) -> int:
                          f"got {args.noise!r}")
     if args.obs not in ("state", "sensors"):
         raise UsageError(f"--obs: expected state or sensors, got {args.obs!r}")
+    rerun, rerun_k = _rerun_args(args, episodes)
     env = gym.make(ENV_ID, obs_mode=args.obs, **env_kwargs_for_noise(args.noise))
     try:
         policy = load_policy(args.policy, env)
     except ValueError as e:
         raise UsageError(f"--policy: {e}") from None
+    if rerun is not None:
+        env = keep_episodes(env, rerun_k)
     res = evaluate_policy(env, policy, episodes, seed, policy_name=args.policy)
     env.close()
+    if rerun is not None:
+        from auv_gym.envs.stabilize import obs_names
+
+        write_recording(rerun, env.buffers, seed,
+                        f"auv-gym evaluate: {args.policy}, noise {args.noise}, obs {args.obs}",
+                        obs_names(env.unwrapped.config))
     if args.json:
         print_json(res)
         return 0
@@ -231,3 +254,92 @@ def run(args: argparse.Namespace) -> int:
     for key, val in rows:
         print(f"  {key:<15} {val}")
     return 0
+
+
+# ----- --rerun ------------------------------------------------------------------------------
+def _rerun_args(args: argparse.Namespace, episodes: int) -> tuple[Any, int]:
+    from auv_gym.commands._rerun import rerun_path
+
+    path = rerun_path("--rerun", args.rerun)
+    k = positive_int("--rerun-episodes", args.rerun_episodes, minimum=1)
+    if k > episodes:
+        raise UsageError(f"--rerun-episodes: must be <= --episodes ({episodes}), got {k}")
+    return path, k
+
+
+def keep_episodes(env: Any, k: int) -> Any:
+    """``env`` wrapped to keep its first ``k`` episodes in EpisodeBuffers (``.buffers``).
+
+    A plain forwarding ``gymnasium.Wrapper``: it draws no random numbers and changes no
+    return value, so the metrics are those of the bare env.
+    """
+    import gymnasium as gym
+
+    from auv_gym.rerun_log import EpisodeBuffer
+
+    def points(obs: Any, info: dict[str, Any]) -> dict[str, Any]:
+        return {"time": info["time"], "state": info["state"],
+                "obs": np.asarray(obs, dtype=np.float64),
+                "position_ned": info["position_ned"], "quaternion": info["quaternion"]}
+
+    class KeepEpisodes(gym.Wrapper):
+        def __init__(self) -> None:
+            super().__init__(env)
+            self.buffers: list[EpisodeBuffer] = []
+            self._recording = False
+
+        def reset(self, **kwargs: Any) -> Any:
+            obs, info = self.env.reset(**kwargs)
+            self._recording = len(self.buffers) < k
+            if self._recording:
+                self.buffers.append(EpisodeBuffer(capacity=512))
+                self.buffers[-1].start(**points(obs, info))
+            return obs, info
+
+        def step(self, action: Any) -> Any:
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            if self._recording:
+                a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+                self.buffers[-1].step(action=a, reward=float(reward), tau=info["tau"],
+                                      **points(obs, info))
+            return obs, reward, terminated, truncated, info
+
+    return KeepEpisodes()
+
+
+def episodes_blueprint(prefixes: list[str], names: list[str]) -> Any:
+    """One tab per episode, each the project's "episode" layout under its prefix."""
+    import rerun.blueprint as rrb
+
+    from auv_gym.rerun_log import TIMELINE_TIME, default_blueprint
+
+    tabs = []
+    for prefix, name in zip(prefixes, names, strict=True):
+        root = default_blueprint("episode", prefix=prefix).root_container
+        root.name = name
+        tabs.append(root)
+    return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=0), rrb.BlueprintPanel(state="collapsed"),
+                         rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state="expanded", timeline=TIMELINE_TIME))
+
+
+def write_recording(path: Any, buffers: list[Any], seed: int, name: str,
+                    obs_names: list[str] | None = None) -> Any:
+    """Episode k of ``buffers`` (reset with seed ``seed + k``) under ``episode-<k>/``.
+
+    Raises:
+        UsageError: the file cannot be written (names ``--rerun``).
+    """
+    from auv_gym import rerun_log as rl
+    from auv_gym.commands._rerun import write_failed
+
+    prefixes = [f"episode-{k}" for k in range(len(buffers))]
+    names = [f"episode {k} (seed {seed + k})" for k in range(len(buffers))]
+    try:
+        with rl.Recording(path, blueprint=episodes_blueprint(prefixes, names),
+                          recording_name=name) as rec:
+            for prefix, buf in zip(prefixes, buffers, strict=True):
+                buf.log(rec, prefix=prefix, obs_names=obs_names)
+    except OSError as e:
+        raise write_failed("--rerun", path, e) from None
+    return path

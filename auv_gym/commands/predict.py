@@ -1,9 +1,18 @@
-"""``auv-gym predict``: the Gaussian-closure moment predictor (eq. 5–8, SPEC §2, §5)."""
+"""``auv-gym predict``: the Gaussian-closure moment predictor (eq. 5–8, SPEC §2, §5).
+
+``--rerun FILE.rrd`` also writes a Rerun recording (blueprint "simulation"; the printed
+output is unchanged): the predictor's mean ± 3σ (``predict/<v|omega>/<s>/{mean,lower,
+upper}``) and the noise-free trajectory (``state/…``), on ``--times`` plus about 1000
+evenly spaced times up to the last one (:func:`auv_gym.commands._rerun.display_grid`);
+``sim_time`` in seconds, ``step`` the index of the point on that grid.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+from typing import Any
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -26,17 +35,24 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true",
                    help='print one JSON object {"times": [..], "mean": [[6]..], '
                         '"cov": [[[6]x6]..]} instead of a table')
+    from auv_gym.commands._rerun import add_rerun_option
+
+    add_rerun_option(p, "the predictor's mean ± 3σ and the noise-free trajectory")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from auv_gym.cli import model_from_args, moments_table, print_json, times_list
+    from auv_gym.commands._rerun import rerun_path
     from auv_gym.moments import predict
 
+    rerun = rerun_path("--rerun", args.rerun)
     model = model_from_args(args)
     times = times_list("--times", args.times)
     try:
         sol = predict(model["params"], model["noise"], model["x0"], model["tau"], times)
+        if rerun is not None:
+            write_recording(rerun, model, times)
     except RuntimeError as e:  # solver failure or loss of PSD: say so in one line
         print(f"error: predict: {e}", file=sys.stderr)
         return 1
@@ -48,3 +64,31 @@ def run(args: argparse.Namespace) -> int:
         print(moments_table(sol.times, sol.mean, sol.cov,
                             f"Moment predictor (eq. 5a/5b, Gaussian closure), gamma = {gamma}"))
     return 0
+
+
+def write_recording(path: Path, model: dict[str, Any], times: list[float]) -> Path:
+    """The ``--rerun`` recording of a ``predict`` run (see the module docstring).
+
+    Raises:
+        RuntimeError: the predictor failed on the display grid.
+        UsageError: the file cannot be written (names ``--rerun``).
+    """
+    from auv_gym import rerun_log as rl
+    from auv_gym.commands._rerun import DISPLAY_POINTS, display_grid, write_failed
+    from auv_gym.moments import predict
+    from auv_gym.noise import NOISE_FREE
+
+    params, noise, x0, tau = model["params"], model["noise"], model["x0"], model["tau"]
+    t_end = max(times)
+    grid = display_grid(times, t_end / DISPLAY_POINTS if t_end > 0 else 1.0)
+    sol = predict(params, noise, x0, tau, grid)
+    noise_free = predict(params, NOISE_FREE, x0, tau, grid).mean
+    gamma = ",".join(f"{g:g}" for g in noise.gamma)
+    try:
+        with rl.Recording(path, blueprint="simulation",
+                          recording_name=f"auv-gym predict, gamma = {gamma}") as rec:
+            rl.log_states(rec, grid, noise_free, label="noise-free ")
+            rl.log_moments(rec, grid, sol.mean, sol.cov, root=rl.PREDICT, label="predictor")
+    except OSError as e:
+        raise write_failed("--rerun", path, e) from None
+    return path

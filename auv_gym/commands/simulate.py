@@ -5,12 +5,30 @@ Rößler's SRA1 (strong order 1.5 for this additive noise) and prints the empiri
 and unbiased covariance at the requested times (streamed: paths are never stored).
 ``--paths`` must be at least 2: the unbiased covariance of a single path is undefined
 (0/0), and the SPEC's JSON keys leave no room for a null.
+
+``--rerun FILE.rrd`` also writes a Rerun recording (blueprint "simulation", timelines
+``sim_time`` and ``step`` = round(t / dt)); the printed output is unchanged:
+
+* ``mc/<v|omega>/<s>/{mean,lower,upper}``: the Monte Carlo mean ± 3σ at ``--times`` (the
+  printed numbers);
+* ``mc/paths/<v|omega>/<s>/<i>``: the first ``--rerun-paths`` sample paths of the same run
+  (same seed, dt, scheme, backend: :func:`auv_gym.integrators.sample_paths`), and
+* ``predict/…``: the moment predictor's mean ± 3σ (eq. 5, for comparison), and
+* ``state/…``: the noise-free trajectory,
+
+the last three on a display grid: ``--times`` plus about 1000 multiples of ``--dt`` up to
+the last time (:func:`auv_gym.commands._rerun.display_grid`).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from auv_gym.integrators import SimulationResult
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -52,6 +70,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true",
                    help='print one JSON object {"times": [..], "mean": [[6]..], '
                         '"cov": [[[6]x6]..], "paths": N} instead of a table')
+    from auv_gym.commands._rerun import add_rerun_option
+
+    r = p.add_argument_group("recording")
+    add_rerun_option(r, "the Monte Carlo mean ± 3σ, sample paths, the predictor's mean ± 3σ "
+                        "and the noise-free trajectory")
+    r.add_argument("--rerun-paths", default="5", metavar="K",
+                   help="sample paths in the recording, >= 0 (default 5)")
     p.set_defaults(run=run)
 
 
@@ -65,8 +90,11 @@ def run(args: argparse.Namespace) -> int:
         print_json,
         times_list,
     )
+    from auv_gym.commands._rerun import rerun_path
     from auv_gym.integrators import simulate
 
+    rerun = rerun_path("--rerun", args.rerun)
+    n_show = positive_int("--rerun-paths", args.rerun_paths, minimum=0)
     model = model_from_args(args)
     times = times_list("--times", args.times)
     try:
@@ -85,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
                        progress=progress)
     except FloatingPointError as e:
         raise UsageError(f"--dt: {e}") from None
+    if rerun is not None:
+        write_recording(rerun, model, res, n_show)
     if args.json:
         print_json({"times": res.times.tolist(), "mean": res.mean.tolist(),
                     "cov": res.cov.tolist(), "paths": res.paths})
@@ -94,3 +124,52 @@ def run(args: argparse.Namespace) -> int:
                  f"seed = {res.seed}, {res.backend}), gamma = {gamma}")
         print(moments_table(res.times, res.mean, res.cov, title))
     return 0
+
+
+def write_recording(path: Path, model: dict[str, Any], res: SimulationResult,
+                    n_paths: int) -> Path:
+    """The ``--rerun`` recording of a ``simulate`` run (see the module docstring).
+
+    Raises:
+        UsageError: the file cannot be written (names ``--rerun``).
+    """
+    import numpy as np
+
+    from auv_gym import rerun_log as rl
+    from auv_gym.commands._rerun import display_grid, step_index, write_failed
+    from auv_gym.integrators import sample_paths
+    from auv_gym.moments import predict
+    from auv_gym.noise import NOISE_FREE
+
+    params, noise, x0, tau = model["params"], model["noise"], model["x0"], model["tau"]
+    grid = display_grid(res.times, res.dt)
+    steps = step_index(grid, res.dt)
+    pred = noise_free = None
+    try:
+        pred = predict(params, noise, x0, tau, grid)
+        noise_free = predict(params, NOISE_FREE, x0, tau, grid).mean
+    except RuntimeError as e:  # the predictor gave up: record the rest, say so
+        print(f"warning: --rerun: the predictor failed ({e}); recording the Monte Carlo "
+              "statistics without it", file=sys.stderr)
+    shown = None
+    if n_paths > 0:
+        shown = sample_paths(params, noise, x0, tau, grid, n_paths, dt=res.dt,
+                             scheme=res.scheme, seed=res.seed, backend=res.backend)
+    try:
+        with rl.Recording(path, blueprint="simulation",
+                          recording_name=f"auv-gym simulate ({res.scheme}, dt = {res.dt:g} s, "
+                                         f"{res.paths} paths, seed = {res.seed})") as rec:
+            if noise_free is not None:
+                rl.log_states(rec, grid, noise_free, steps=steps, label="noise-free ")
+            if pred is not None:
+                rl.log_moments(rec, grid, pred.mean, pred.cov, root=rl.PREDICT,
+                               label="predictor", steps=steps)
+            rl.log_moments(rec, res.times, res.mean, res.cov, root=rl.MC,
+                           label=f"Monte Carlo ({res.paths} paths)",
+                           steps=step_index(res.times, res.dt))
+            if shown is not None:
+                rl.log_sample_paths(rec, grid, np.swapaxes(shown, 0, 1), max_paths=n_paths,
+                                    steps=steps)
+    except OSError as e:
+        raise write_failed("--rerun", path, e) from None
+    return path
