@@ -10,10 +10,10 @@ Prints path-steps per second at 10⁴ and 10⁵ paths, measured side by side in 
   streaming statistics included), for Euler–Maruyama and SRA1.
 
 Timings are warm: the kernel's JIT compile (or cache load) happens before and is shown
-separately. Each figure is the best of ``--repeat`` runs by wall clock (the machine is
-shared); ``cpu/wall`` says how many cores that run kept busy, and ``per CPU-s`` is the
-rate per CPU-second (path-steps/s divided by cpu/wall), which other processes on the
-machine disturb less than the wall-clock rate.
+separately. Each figure is the best of ``--repeat`` rounds by wall clock, the methods
+interleaved within each round (the machine is shared); ``cpu/wall`` says how many cores
+that run kept busy, and ``per CPU-s`` is the rate per CPU-second (path-steps/s divided by
+cpu/wall), which other processes on the machine disturb less than the wall-clock rate.
 Memory: the peak of Python/numpy allocations during each run (tracemalloc; numba's own
 allocations inside the kernel are not traced, they are O(T) per chunk), and the
 process's maximum resident set size at the end (resource.getrusage).
@@ -69,26 +69,31 @@ def fast(scheme: str) -> Callable[[int, int], object]:
     return run
 
 
-def measure(fn: Callable[[int, int], object], n: int, steps: int,
-            repeat: int) -> tuple[float, float, float]:
-    """(best path-steps/s over ``repeat`` runs, its CPU/wall ratio, peak traced MB).
+def measure(methods: list[tuple[str, Callable[[int, int], object]]], n: int, steps: int,
+            repeat: int) -> list[tuple[float, float, float]]:
+    """Per method: (best path-steps/s, that run's CPU/wall ratio, peak traced MB).
 
-    The CPU/wall ratio is the number of cores the run kept busy on average: about 1 for
-    the numpy loop, up to the numba thread count for the fast path, less when other
-    processes compete for the cores.
+    The methods run interleaved, round after round, so that a burst of load from other
+    processes hits them alike; the best round of each is kept. The CPU/wall ratio is the
+    number of cores the run kept busy: about 1 for the numpy loop, up to the numba
+    thread count for the fast path, less when other processes compete for the cores.
     """
-    best, ratio = np.inf, 0.0
+    best = [(np.inf, 0.0)] * len(methods)
     for _ in range(repeat):
-        c0, t0 = time.process_time(), time.perf_counter()
-        fn(n, steps)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        if wall < best:
-            best, ratio = wall, cpu / wall
-    tracemalloc.start()
-    fn(n, max(1, steps // 10))
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    return n * steps / best, ratio, peak / 2**20
+        for i, (_, fn) in enumerate(methods):
+            c0, t0 = time.process_time(), time.perf_counter()
+            fn(n, steps)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            if wall < best[i][0]:
+                best[i] = (wall, cpu / wall)
+    out = []
+    for (_, fn), (wall, ratio) in zip(methods, best):
+        tracemalloc.start()
+        fn(n, max(1, steps // 10))
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        out.append((n * steps / wall, ratio, peak / 2**20))
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -117,14 +122,13 @@ def main(argv: list[str] | None = None) -> int:
     ratios: dict[tuple[int, str], float] = {}
     for n in (10_000, 100_000):
         steps = max(10, path_steps // n)
-        base = None
-        for name, fn in methods:
-            rate, cores, peak = measure(fn, n, steps, repeat)
-            base = rate if base is None else base
+        results = measure(methods, n, steps, repeat)
+        base = results[0][0]
+        for (name, _), (rate, cores, peak) in zip(methods, results):
             ratios[(n, name)] = rate / base
             print(f"{n:>7} {steps:>6}  {name:<20} {rate:>13.3e} {rate / base:>10.2f}x "
                   f"{cores:>8.2f} {rate / cores:>10.2e} {peak:>9.1f} MB")
-            sys.stdout.flush()
+        sys.stdout.flush()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"max resident set size of this process: {rss:.0f} MB")
     print("targets: fast EM >= 6x numpy EM, fast SRA1 >= 3x numpy EM")
