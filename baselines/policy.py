@@ -29,9 +29,9 @@ ALGOS = ("sac", "ppo")
 def detect_algo(path: str | os.PathLike[str]) -> str:
     """``"sac"`` or ``"ppo"``: the algorithm a SB3 ``.zip`` was saved from.
 
-    Read from the zip's ``data``: SAC's policy class comes from ``stable_baselines3.sac``
-    and its data hold ``target_entropy``; PPO's (an ``ActorCriticPolicy``) hold
-    ``clip_range`` and ``n_epochs``.
+    Read from the zip's ``data``: SAC's hold ``target_entropy`` and ``ent_coef``, PPO's
+    ``clip_range`` and ``n_epochs`` (the policy class may be a custom one, e.g.
+    :class:`baselines.sb3_policies.CenteredSACPolicy`).
 
     Raises:
         ValueError: not a readable SB3 zip, or another algorithm.
@@ -42,7 +42,7 @@ def detect_algo(path: str | os.PathLike[str]) -> str:
         module = str(data["policy_class"]["__module__"])
     except (OSError, KeyError, TypeError, ValueError, zipfile.BadZipFile) as e:
         raise ValueError(f"{path}: not a stable-baselines3 model file ({e})") from None
-    if module.startswith("stable_baselines3.sac") and "target_entropy" in data:
+    if "target_entropy" in data and "ent_coef" in data:
         return "sac"
     if "clip_range" in data and "n_epochs" in data and "target_entropy" not in data:
         return "ppo"
@@ -82,9 +82,11 @@ class SB3Policy:
                       ) -> np.ndarray:
         """Deterministic normalized action in [-1, 1]^6, float32; (6,) or (N, 6) like obs.
 
-        The same action as ``model.predict(normalized obs, deterministic=True)`` (tested),
-        computed without its per-call checks: the policy's ``_predict`` under
-        ``torch.no_grad``, unscaled (squashing policies) or clipped to the action space.
+        The action of ``model.predict(normalized obs, deterministic=True)`` clipped to
+        [-1, 1] (tested; the clip binds only for a model trained with an ``action_margin``,
+        where the env would clip the same way), computed without predict's per-call
+        checks: the policy's ``_predict`` under ``torch.no_grad``, unscaled for squashing
+        policies (SAC).
         """
         import torch
 

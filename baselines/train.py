@@ -168,6 +168,21 @@ def widen_actions(venv: Any, margin: float) -> Any:
     return WidenedActions(venv)
 
 
+def _policy_class(spec: Any) -> Any:
+    """``"MlpPolicy"`` (an SB3 alias) as is, or ``"module:Class"`` imported."""
+    if not isinstance(spec, str):
+        raise ValueError(f"hyperparams: policy must be a string, got {spec!r}")
+    if ":" not in spec:
+        return spec
+    import importlib
+
+    module, _, name = spec.partition(":")
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as e:
+        raise ValueError(f"hyperparams: policy {spec!r} cannot be imported ({e})") from None
+
+
 def package_versions() -> dict[str, str]:
     """Versions of Python and of :data:`VERSION_PACKAGES` (``"missing"`` if absent)."""
     out = {"python": platform.python_version()}
@@ -415,7 +430,7 @@ def train(
     for key in SCHEDULE_KEYS:
         if key in algo_kwargs:
             algo_kwargs[key] = linear_schedule(algo_kwargs[key], key)
-    policy = algo_kwargs.pop("policy", "MlpPolicy")
+    policy = _policy_class(algo_kwargs.pop("policy", "MlpPolicy"))
     algo_kwargs["policy_kwargs"] = _policy_kwargs(algo_kwargs.get("policy_kwargs"))
     gamma = float(algo_kwargs.get("gamma", 0.99))
     out_dir = Path(out) if out is not None else Path("results") / "runs" / f"{algo}-{seed}"

@@ -2,9 +2,12 @@
 
 For each ``--algo`` (default: sac, ppo) this runs exactly
 
-    auv-gym train --algo ALGO --seed SEED --noise NOISE --out results/runs/ALGO-SEED --no-progress
+    auv-gym train --algo ALGO --seed SEED [--noise NOISE] [--hyperparams HP]
+                  --out results/runs/NAME-SEED --no-progress
 
-(the hyperparameters of ``baselines/hyperparams/ALGO.yml``), then copies the run's best
+(``--noise`` only when not paper-high; ``--hyperparams`` only when given, default
+``baselines/hyperparams/ALGO.yml``; ``NAME`` is ALGO or the stem of HP, e.g.
+``sac_centered``), then copies the run's best
 model (best deterministic evaluation) and its VecNormalize statistics to
 ``baselines/models/ALGO_auvstabilize{.zip,_vecnormalize.pkl}`` with a ``.json`` beside them
 recording the seed, the commands, the package versions and the training time.
@@ -13,7 +16,12 @@ With ``--export-only`` it skips training and exports existing runs.
 
 Usage:
     .venv/bin/python scripts/train_baselines.py [--algo sac --algo ppo] [--seed 0]
-        [--noise paper-high] [--export-only]
+        [--hyperparams FILE] [--noise paper-high] [--export-only]
+
+The shipped policies came from (see their .json):
+    .venv/bin/python scripts/train_baselines.py --algo sac \
+        --hyperparams baselines/hyperparams/sac_centered.yml
+    .venv/bin/python scripts/train_baselines.py --algo ppo
 """
 
 from __future__ import annotations
@@ -34,16 +42,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--algo", action="append", choices=("sac", "ppo"), default=None)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", default="paper-high")
+    p.add_argument("--hyperparams", default=None,
+                   help="YAML (default baselines/hyperparams/ALGO.yml; one --algo only)")
     p.add_argument("--suffix", default="", help="appended to the exported name")
     p.add_argument("--export-only", action="store_true")
     args = p.parse_args(argv)
     cmd = " ".join(shlex.quote(a) for a in [".venv/bin/python", "scripts/train_baselines.py",
                                             *(sys.argv[1:] if argv is None else argv)])
-    for algo in args.algo or ["sac", "ppo"]:
-        out = f"results/runs/{algo}-{args.seed}" + (f"-{args.noise}"
+    algos = args.algo or ["sac", "ppo"]
+    if args.hyperparams is not None and len(algos) != 1:
+        p.error("--hyperparams: give exactly one --algo with it")
+    for algo in algos:
+        name = algo if args.hyperparams is None else Path(args.hyperparams).stem
+        out = f"results/runs/{name}-{args.seed}" + (f"-{args.noise}"
                                                      if args.noise != "paper-high" else "")
-        train_argv = ["train", "--algo", algo, "--seed", str(args.seed), "--noise",
-                      args.noise, "--out", out, "--no-progress"]
+        train_argv = ["train", "--algo", algo, "--seed", str(args.seed)]
+        if args.noise != "paper-high":
+            train_argv += ["--noise", args.noise]
+        if args.hyperparams is not None:
+            train_argv += ["--hyperparams", args.hyperparams]
+        train_argv += ["--out", out, "--no-progress"]
         if not args.export_only:
             print("auv-gym " + " ".join(train_argv), flush=True)
             rc = cli_main(train_argv)
