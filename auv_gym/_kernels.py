@@ -193,10 +193,10 @@ _SQRT3 = math.sqrt(3.0)
 #: Paths integrated side by side (independent dependency chains: the arithmetic of one
 #: path hides the latency of the others). A chunk's last group may be partial; its
 #: missing lanes are integrated (copies of the group's first path) and discarded.
-LANES = 8
+LANES = 16
 #: Steps whose normal variates are drawn in one go: a buffer of
 #: BLOCK_STEPS * 12 * LANES floats (12 KiB, in L1).
-BLOCK_STEPS = 16
+BLOCK_STEPS = 8
 
 
 @njit
@@ -220,24 +220,27 @@ def _em_steps(y, n, h, z, u, c, g):  # type: ignore[no-untyped-def]
     c4, c5, c6 = c[0], c[1], c[2]
     g1, g2, g3, g4, g5, g6 = g[0], g[1], g[2], g[3], g[4], g[5]
     sh = math.sqrt(h)
-    L = LANES
+    # A trip count known only at run time (not the constant LANES) lets LLVM vectorize
+    # the lane loop; with a constant it unrolls it into scalar code (3x slower).
+    L = y.shape[1]
+    r1, r2, r3, r4, r5, r6 = y[0], y[1], y[2], y[3], y[4], y[5]
     for j in range(n):
         o = 6 * L * j
         for l in range(L):
-            y1, y2, y3 = y[0, l], y[1, l], y[2, l]
-            y4, y5, y6 = y[3, l], y[4, l], y[5, l]
+            y1, y2, y3 = r1[l], r2[l], r3[l]
+            y4, y5, y6 = r4[l], r5[l], r6[l]
             a1 = y2 * y6 - y3 * y5 + u1
             a2 = y3 * y4 - y1 * y6 + u2
             a3 = y1 * y5 - y2 * y4 + u3
             a4 = c4 * y5 * y6 + u4
             a5 = c5 * y4 * y6 + u5
             a6 = c6 * y4 * y5 + u6
-            y[0, l] = y1 + a1 * h + g1 * (sh * z[o + l])
-            y[1, l] = y2 + a2 * h + g2 * (sh * z[o + L + l])
-            y[2, l] = y3 + a3 * h + g3 * (sh * z[o + 2 * L + l])
-            y[3, l] = y4 + a4 * h + g4 * (sh * z[o + 3 * L + l])
-            y[4, l] = y5 + a5 * h + g5 * (sh * z[o + 4 * L + l])
-            y[5, l] = y6 + a6 * h + g6 * (sh * z[o + 5 * L + l])
+            r1[l] = y1 + a1 * h + g1 * (sh * z[o + l])
+            r2[l] = y2 + a2 * h + g2 * (sh * z[o + L + l])
+            r3[l] = y3 + a3 * h + g3 * (sh * z[o + 2 * L + l])
+            r4[l] = y4 + a4 * h + g4 * (sh * z[o + 3 * L + l])
+            r5[l] = y5 + a5 * h + g5 * (sh * z[o + 4 * L + l])
+            r6[l] = y6 + a6 * h + g6 * (sh * z[o + 5 * L + l])
 
 
 @njit
@@ -255,16 +258,17 @@ def _sra_steps(y, n, h, z, u, c, g):  # type: ignore[no-untyped-def]
     sh = math.sqrt(h)
     w = 0.75 * h
     h3 = h / 3.0
-    r3 = 1.0 / _SQRT3
+    r3_ = 1.0 / _SQRT3
     # g ⊙ ΔW = (g √h) ξ;  (3/2) g ⊙ I10 / h = (¾ √h g) (ξ + ζ/√3)
     d1, d2, d3, d4, d5, d6 = g[0] * sh, g[1] * sh, g[2] * sh, g[3] * sh, g[4] * sh, g[5] * sh
     f1, f2, f3, f4, f5, f6 = 0.75 * d1, 0.75 * d2, 0.75 * d3, 0.75 * d4, 0.75 * d5, 0.75 * d6
-    L = LANES
+    L = y.shape[1]  # run-time trip count: the lane loop vectorizes (see _em_steps)
+    r1, r2, r3, r4, r5, r6 = y[0], y[1], y[2], y[3], y[4], y[5]
     for j in range(n):
         o = 12 * L * j
         for l in range(L):
-            y1, y2, y3 = y[0, l], y[1, l], y[2, l]
-            y4, y5, y6 = y[3, l], y[4, l], y[5, l]
+            y1, y2, y3 = r1[l], r2[l], r3[l]
+            y4, y5, y6 = r4[l], r5[l], r6[l]
             z1, z2, z3 = z[o + l], z[o + L + l], z[o + 2 * L + l]
             z4, z5, z6 = z[o + 3 * L + l], z[o + 4 * L + l], z[o + 5 * L + l]
             e1, e2, e3 = z[o + 6 * L + l], z[o + 7 * L + l], z[o + 8 * L + l]
@@ -275,24 +279,24 @@ def _sra_steps(y, n, h, z, u, c, g):  # type: ignore[no-untyped-def]
             a4 = c4 * y5 * y6 + u4
             a5 = c5 * y4 * y6 + u5
             a6 = c6 * y4 * y5 + u6
-            k1 = y1 + w * a1 + f1 * (z1 + e1 * r3)
-            k2 = y2 + w * a2 + f2 * (z2 + e2 * r3)
-            k3 = y3 + w * a3 + f3 * (z3 + e3 * r3)
-            k4 = y4 + w * a4 + f4 * (z4 + e4 * r3)
-            k5 = y5 + w * a5 + f5 * (z5 + e5 * r3)
-            k6 = y6 + w * a6 + f6 * (z6 + e6 * r3)
+            k1 = y1 + w * a1 + f1 * (z1 + e1 * r3_)
+            k2 = y2 + w * a2 + f2 * (z2 + e2 * r3_)
+            k3 = y3 + w * a3 + f3 * (z3 + e3 * r3_)
+            k4 = y4 + w * a4 + f4 * (z4 + e4 * r3_)
+            k5 = y5 + w * a5 + f5 * (z5 + e5 * r3_)
+            k6 = y6 + w * a6 + f6 * (z6 + e6 * r3_)
             b1 = k2 * k6 - k3 * k5 + u1
             b2 = k3 * k4 - k1 * k6 + u2
             b3 = k1 * k5 - k2 * k4 + u3
             b4 = c4 * k5 * k6 + u4
             b5 = c5 * k4 * k6 + u5
             b6 = c6 * k4 * k5 + u6
-            y[0, l] = y1 + h3 * (a1 + 2.0 * b1) + d1 * z1
-            y[1, l] = y2 + h3 * (a2 + 2.0 * b2) + d2 * z2
-            y[2, l] = y3 + h3 * (a3 + 2.0 * b3) + d3 * z3
-            y[3, l] = y4 + h3 * (a4 + 2.0 * b4) + d4 * z4
-            y[4, l] = y5 + h3 * (a5 + 2.0 * b5) + d5 * z5
-            y[5, l] = y6 + h3 * (a6 + 2.0 * b6) + d6 * z6
+            r1[l] = y1 + h3 * (a1 + 2.0 * b1) + d1 * z1
+            r2[l] = y2 + h3 * (a2 + 2.0 * b2) + d2 * z2
+            r3[l] = y3 + h3 * (a3 + 2.0 * b3) + d3 * z3
+            r4[l] = y4 + h3 * (a4 + 2.0 * b4) + d4 * z4
+            r5[l] = y5 + h3 * (a5 + 2.0 * b5) + d5 * z5
+            r6[l] = y6 + h3 * (a6 + 2.0 * b6) + d6 * z6
 
 
 @njit
