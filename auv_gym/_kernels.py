@@ -190,9 +190,9 @@ def draw_raw(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.uint64]:
 EM = 0
 SRA = 1
 _SQRT3 = math.sqrt(3.0)
-#: Paths integrated side by side (independent dependency chains: the arithmetic of one
-#: path hides the latency of the others). A chunk's last group may be partial; its
-#: missing lanes are integrated (copies of the group's first path) and discarded.
+#: Paths integrated side by side: the step loops run over lanes, which LLVM vectorizes
+#: (and which are independent dependency chains). A chunk's last group may be partial;
+#: its missing lanes are integrated (copies of the group's last path) and discarded.
 LANES = 16
 #: Steps whose normal variates are drawn in one go: a buffer of
 #: BLOCK_STEPS * 12 * LANES floats (12 KiB, in L1).
