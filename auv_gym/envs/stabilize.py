@@ -28,7 +28,7 @@ RENDER_MODES = ("rerun",)
 #: Default folder of the ``render_mode="rerun"`` recordings (``rerun_dir``).
 DEFAULT_RERUN_DIR = "runs/rerun"
 #: Default number of steps between two flushes of the open episode (``rerun_flush_every``).
-DEFAULT_RERUN_FLUSH_EVERY = 50
+DEFAULT_RERUN_FLUSH_EVERY = 100
 
 
 def observation_bounds(cfg: StabilizeConfig) -> tuple[Array, Array]:
@@ -229,7 +229,7 @@ class AUVStabilizeEnv(gym.Env[np.ndarray, np.ndarray]):
     | disturbance        | None                    | OUDisturbance or {"std", "correlation_time"}|
     | render_mode        | None                    | None or "rerun" (see Rendering)           |
     | rerun_dir          | "runs/rerun"            | folder of the "rerun" recordings          |
-    | rerun_flush_every  | 50                      | steps between flushes of an open episode  |
+    | rerun_flush_every  | 100                     | steps between flushes of an open episode  |
 
     Force-proportional noise scales with the commanded forces (actuator noise): row i of b
     is ``rel_i |tau_i| / m`` (or ``/ I``), SPEC §1. ``reset(options=...)`` accepts
