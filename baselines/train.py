@@ -246,6 +246,8 @@ def _callbacks(eval_env: Any, out: Path, eval_freq_calls: int, n_eval_episodes: 
     """EvalCallback (reseeded, saving VecNormalize with the best model), progress, Rerun."""
     from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
+    from baselines.sb3_policies import sync_rest_observation
+
     class SaveVecNormalize(BaseCallback):
         """Called on a new best: save the training VecNormalize beside best_model.zip."""
 
@@ -265,6 +267,16 @@ def _callbacks(eval_env: Any, out: Path, eval_freq_calls: int, n_eval_episodes: 
             if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0 and rec is not None:
                 rec.on_eval(self.num_timesteps, self.evaluations_results[-1])
             return ok
+
+    class SyncRestObservation(BaseCallback):
+        """Keep a centered actor's rest observation in step with VecNormalize."""
+
+        def _on_training_start(self) -> None:
+            sync_rest_observation(self.model)
+
+        def _on_step(self) -> bool:
+            sync_rest_observation(self.model)
+            return True
 
     class CurveCallback(BaseCallback):
         """Collect the training episodes' returns (VecMonitor's infos) for the recording."""
@@ -289,7 +301,7 @@ def _callbacks(eval_env: Any, out: Path, eval_freq_calls: int, n_eval_episodes: 
         def _on_training_end(self) -> None:
             self.bar.close()
 
-    cbs: list[Any] = []
+    cbs: list[Any] = [SyncRestObservation()]
     if eval_env is not None:
         cbs.append(ReseededEvalCallback(
             eval_env, n_eval_episodes=n_eval_episodes, eval_freq=eval_freq_calls,

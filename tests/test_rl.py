@@ -124,17 +124,21 @@ def test_centered_sac_policy_acts_zero_at_rest(tmp_path: Path):
     """CenteredSACPolicy: deterministic action exactly 0 at the rest observation (after
     training, whatever the weights), not elsewhere; and it saves and loads."""
     hp = {**TINY["sac"], "policy": "baselines.sb3_policies:CenteredSACPolicy",
-          "normalize": False, "eval_freq": 0}
-    res = train("sac", seed=2, out=tmp_path / "run", hyperparams=hp, progress=False,
-                log_curves=False)
-    pol = load_sb3_policy(res.last_model)
-    assert type(pol.model.policy).__name__ == "CenteredSACPolicy" and pol.vecnormalize is None
-    np.testing.assert_array_equal(pol.select_action(np.zeros(6)), np.zeros(6))
-    obs = np.random.default_rng(1).uniform(-0.5, 0.5, (16, 6)).astype(np.float32)
-    a = pol.select_action(obs)
-    assert np.abs(a).max() > 1e-3
-    expected, _ = res.model.predict(obs, deterministic=True)
-    np.testing.assert_array_equal(a, np.clip(expected, -1, 1))
+          "eval_freq": 0}
+    for normalize in (False, {"norm_obs": True}):
+        out = tmp_path / f"run-{bool(normalize)}"
+        res = train("sac", seed=2, out=out, hyperparams={**hp, "normalize": normalize},
+                    progress=False, log_curves=False)
+        pol = load_sb3_policy(res.last_model)
+        assert type(pol.model.policy).__name__ == "CenteredSACPolicy"
+        assert (pol.vecnormalize is None) == (not normalize)
+        # exactly zero at rest, with the statistics saved beside the model
+        np.testing.assert_array_equal(pol.select_action(np.zeros(6)), np.zeros(6))
+        obs = np.random.default_rng(1).uniform(-0.5, 0.5, (16, 6)).astype(np.float32)
+        a = pol.select_action(obs)
+        assert np.abs(a).max() > 1e-3
+        expected, _ = res.model.predict(pol.normalize(obs), deterministic=True)
+        np.testing.assert_array_equal(a, np.clip(expected, -1, 1))
 
 
 def _params(model) -> dict[str, torch.Tensor]:

@@ -1,6 +1,5 @@
 # SAC with the zero-at-rest actor (baselines.sb3_policies.CenteredSACPolicy: the
-# deterministic action is exactly 0 at x = 0) on unnormalized observations; otherwise
-# as sac.yml. Use: auv-gym train --algo sac --hyperparams baselines/hyperparams/sac_centered.yml
+# deterministic action is exactly 0 at x = 0); otherwise as sac.yml. Use: auv-gym train --algo sac --hyperparams baselines/hyperparams/sac_centered.yml
 # SAC hyperparameters, rl-baselines3-zoo style: one mapping per env id.
 # Read by baselines.train.load_hyperparams("sac"); `auv-gym train --algo sac` uses them.
 # Keys: n_timesteps, n_envs, normalize (VecNormalize kwargs or false), eval_freq and
@@ -12,7 +11,9 @@ AUVStabilize-v0:
   n_timesteps: 80000
   policy: baselines.sb3_policies:CenteredSACPolicy
   n_envs: 4
-  normalize: false
+  normalize:
+    norm_obs: true
+    norm_reward: false
   eval_freq: 5000
   action_margin: 0.1
   n_eval_episodes: 20
