@@ -138,20 +138,36 @@ def metrics_table(result: BenchmarkResult) -> str:
 
 def predictor_check(sc: Scenario, times: npt.ArrayLike, n_paths: int = 4000,
                     seed: int | None = 0, dt: float = 0.01, scheme: str = "sra",
-                    second_order: bool = True) -> PredictorCheck:
+                    second_order: bool = True, P0: npt.ArrayLike | None = None,
+                    backend: str = "numpy") -> PredictorCheck:
     """The moment predictor (eq. 5, from N(m0, P0)) against Monte Carlo of the SDE.
 
     Initial states x0 ~ N(m0, P0) per path; paths by
     :func:`auv_gym.integrators.sample_paths`; metrics by
     :func:`~auv_gym.estimators.metrics.predictor_vs_mc` at ``times`` (all > 0 unless P0 is
     positive definite, which the scenarios' is).
+
+    Args:
+        P0: the initial covariance instead of the scenario's (positive semi-definite;
+            0 is the paper's known initial state, section 4).
+        backend: of :func:`~auv_gym.integrators.sample_paths` ("numpy" or "numba").
     """
     t = np.asarray(times, dtype=np.float64)
+    P_init = sc.P0 if P0 is None else np.asarray(P0, dtype=np.float64)
+    if P_init.shape != (STATE_DIM, STATE_DIM) or not np.all(np.isfinite(P_init)):
+        raise ValueError(f"P0 must be a finite 6×6 matrix, got shape {P_init.shape}")
+    try:
+        root = np.linalg.cholesky(P_init)
+    except np.linalg.LinAlgError:  # singular (e.g. 0): a symmetric square root
+        lam, V = np.linalg.eigh(0.5 * (P_init + P_init.T))
+        if lam.min() < -1e-12 * max(1.0, float(np.abs(lam).max())):
+            raise ValueError("P0 must be positive semi-definite") from None
+        root = V * np.sqrt(np.clip(lam, 0.0, None))
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
-    x0 = sc.m0 + rng.standard_normal((n_paths, STATE_DIM)) @ np.linalg.cholesky(sc.P0).T
+    x0 = sc.m0 + rng.standard_normal((n_paths, STATE_DIM)) @ root.T
     path_seed = None if seed is None else int(seed) + 1
     paths = sample_paths(sc.params, sc.noise, x0, sc.tau_array, t, n_paths=n_paths, dt=dt,
-                         scheme=scheme, seed=path_seed, backend="numpy")
-    ref = predict(sc.params, sc.noise, sc.m0, sc.tau_array, t, P0=sc.P0,
+                         scheme=scheme, seed=path_seed, backend=backend)
+    ref = predict(sc.params, sc.noise, sc.m0, sc.tau_array, t, P0=P_init,
                   second_order=second_order)
     return predictor_vs_mc(ref.mean, ref.cov, np.swapaxes(paths, 0, 1))

@@ -256,6 +256,8 @@ class PredictorCheck:
         nees: average NEES of the samples against N(m, P) per time, (T,): n if right.
         nees_lower, nees_upper: its 95% χ² bounds (dim 6, M samples).
         n_samples: M.
+        rel_var_error: (C_MC,ii - P_ii) / P_ii per time and state, (T, 6): where the
+            closure's variances depart (sampling error about √(2/M)).
     """
 
     mean_z: Array
@@ -264,6 +266,7 @@ class PredictorCheck:
     nees_lower: float
     nees_upper: float
     n_samples: int
+    rel_var_error: Array | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -272,6 +275,8 @@ class PredictorCheck:
             "nees": self.nees.tolist(),
             "nees_bounds": [self.nees_lower, self.nees_upper],
             "n_samples": self.n_samples,
+            **({} if self.rel_var_error is None else
+               {"max_abs_rel_var_error": float(np.max(np.abs(self.rel_var_error)))}),
         }
 
 
@@ -305,5 +310,7 @@ def predictor_vs_mc(mean: npt.ArrayLike, cov: npt.ArrayLike, samples: npt.ArrayL
     ne = nees(np.broadcast_to(m, X.shape), np.broadcast_to(P, (*X.shape, STATE_DIM)),
               X).mean(axis=0)
     lo, hi = chi2_bounds(STATE_DIM, M, level)
+    var_p = np.diagonal(P, axis1=-2, axis2=-1)
+    rel_var = (np.diagonal(C, axis1=-2, axis2=-1) - var_p) / var_p
     return PredictorCheck(mean_z=mean_z, rel_cov_error=rel, nees=ne, nees_lower=lo,
-                          nees_upper=hi, n_samples=M)
+                          nees_upper=hi, n_samples=M, rel_var_error=rel_var)

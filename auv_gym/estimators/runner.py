@@ -5,12 +5,15 @@ sensor instants (:meth:`auv_gym.sensors.SensorSuite.events`); at each instant it
 to it, applies the updates of the sensors that fire there (in the suite's order, DVL
 first) and records the belief at evaluation times. Wall times of every predict and every
 update are measured here, the same way for all estimators.
-:func:`run_estimator` repeats this over the N runs of a :class:`TruthSet`.
+:func:`run_estimator` repeats this over the N runs of a :class:`TruthSet`;
+:func:`run_open_loop` does the same in one run for an estimator that ignores readings.
 """
 
 from __future__ import annotations
 
+import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +21,7 @@ import numpy.typing as npt
 
 from auv_gym.dynamics import STATE_DIM, Array
 from auv_gym.estimators.base import TIME_TOL, Estimator, check_belief
-from auv_gym.estimators.truth import TruthSet
+from auv_gym.estimators.truth import TruthSet, index_of
 from auv_gym.sensors import Sensor, SensorSuite
 
 
@@ -150,8 +153,19 @@ class EstimatorRuns:
     failures: npt.NDArray[np.int64]
 
 
+def _check_suite(truth: TruthSet, sensors: SensorSuite | None) -> SensorSuite:
+    suite = truth.sensors if sensors is None else sensors
+    for s in suite.sensors:
+        if s.name not in truth.measurements:
+            raise ValueError(f"sensor {s.name!r} has no readings in this truth set")
+        if s != getattr(truth.sensors, s.name):
+            raise ValueError(f"sensor {s.name!r} differs from the one the readings came from")
+    return suite
+
+
 def run_estimator(estimator: Estimator, truth: TruthSet,
-                  sensors: SensorSuite | None = None) -> EstimatorRuns:
+                  sensors: SensorSuite | None = None,
+                  on_run: Callable[[], object] | None = None) -> EstimatorRuns:
     """Run one estimator (reset per run) over every run of ``truth``.
 
     Args:
@@ -159,17 +173,15 @@ def run_estimator(estimator: Estimator, truth: TruthSet,
         truth: the truth set (paths and readings).
         sensors: the sensors to use, default the truth's; a suite with a sensor switched
             off uses the remaining readings of the same truth runs.
+        on_run: called (no arguments) after each run, e.g. to advance a progress bar.
     """
-    suite = truth.sensors if sensors is None else sensors
-    for s in suite.sensors:
-        if s.name not in truth.measurements:
-            raise ValueError(f"sensor {s.name!r} has no readings in this truth set")
-        if s != getattr(truth.sensors, s.name):
-            raise ValueError(f"sensor {s.name!r} differs from the one the readings came from")
+    suite = _check_suite(truth, sensors)
     runs = []
     for i in range(truth.n_runs):
         meas = {s.name: truth.measurements[s.name][i] for s in suite.sensors}
         runs.append(run_filter(estimator, truth.times, meas, suite, truth.x0_mean, truth.P0))
+        if on_run is not None:
+            on_run()
     names = [s.name for s in suite.sensors]
     return EstimatorRuns(
         name=estimator.name,
@@ -183,4 +195,56 @@ def run_estimator(estimator: Estimator, truth: TruthSet,
         update_wall=np.concatenate([r.update_wall for r in runs]),
         repairs=np.array([r.repairs for r in runs], dtype=np.int64),
         failures=np.array([r.failures for r in runs], dtype=np.int64),
+    )
+
+
+def run_open_loop(estimator: Estimator, truth: TruthSet,
+                  sensors: SensorSuite | None = None) -> EstimatorRuns:
+    """:func:`run_estimator` for an estimator whose belief ignores the readings.
+
+    The moment predictor never conditions on a reading, so its belief (x, P) is the same
+    in every run: it is run once (on run 0, through :func:`run_filter`, which also
+    measures its step times) and every run's readings are scored against that belief,
+    vectorised: at a sensor instant t the prior is N(x(t), P(t)) (t is an evaluation
+    time), y = z - H x(t), S = H P(t) Hᵀ + R, NIS = yᵀ S⁻¹ y and
+    log N(y; 0, S), as :func:`~auv_gym.estimators.base.innovation_stats` computes them.
+    The result equals :func:`run_estimator`'s to round-off (tested), at the cost of one
+    run. Repairs and failures of the single run are reported for every run.
+
+    Raises:
+        ValueError: the estimator changed its belief at an update (it is not open-loop).
+    """
+    suite = _check_suite(truth, sensors)
+    meas0 = {s.name: truth.measurements[s.name][0] for s in suite.sensors}
+    one = run_filter(estimator, truth.times, meas0, suite, truth.x0_mean, truth.P0)
+    n = truth.n_runs
+    nis: dict[str, Array] = {}
+    ll: dict[str, Array] = {}
+    for s in suite.sensors:
+        idx = index_of(truth.times, truth.sensor_times[s.name])
+        cols = list(s.indices)
+        hx = one.x[idx][:, cols]  # (K, d)
+        S = one.P[idx][:, cols][:, :, cols] + s.R  # (K, d, d)
+        L = np.linalg.cholesky(S)
+        y = truth.measurements[s.name] - hx  # (N, K, d)
+        w = np.linalg.solve(np.broadcast_to(L, (n, *L.shape)), y[..., None])[..., 0]
+        v = np.sum(w * w, axis=-1)
+        logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+        if not np.allclose(v[0], one.nis[s.name], rtol=1e-9, atol=1e-12):
+            raise ValueError(f"{estimator.name} is not open-loop: its belief changed at a "
+                             f"{s.name} update")
+        nis[s.name] = v
+        ll[s.name] = -0.5 * (v + logdet + s.dim * math.log(2.0 * math.pi))
+    return EstimatorRuns(
+        name=estimator.name,
+        times=truth.times,
+        x=np.repeat(one.x[None], n, axis=0),
+        P=np.repeat(one.P[None], n, axis=0),
+        nis=nis,
+        log_likelihood=ll,
+        sensor_dims={s.name: s.dim for s in suite.sensors},
+        predict_wall=one.predict_wall,
+        update_wall=one.update_wall,
+        repairs=np.full(n, one.repairs, dtype=np.int64),
+        failures=np.full(n, one.failures, dtype=np.int64),
     )
