@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 #: Subcommand modules under auv_gym.commands, in --help order.
-COMMANDS = ("predict", "simulate", "derive", "paper", "view", "evaluate", "train")
+COMMANDS = ("predict", "simulate", "derive", "paper", "view", "evaluate", "train", "bench")
 
 
 class UsageError(Exception):

@@ -1,0 +1,305 @@
+"""``auv-gym bench estimators``: the estimation benchmark (SPEC §6).
+
+    auv-gym bench estimators [--runs N] [--seed S] [--scenario NAME[,NAME..]]...
+                             [--estimators NAME,..] [--t-end T] [--mc-paths M] [--mc-dt DT]
+                             [--closure-times T1,..|none] [--ukf-steps K] [--ukf-repeats R]
+                             [--enkf-members E] [--json] [--out DIR] [--progress]
+
+Per scenario, N truth runs of the SDE (eq. 3, SRA1 at dt = 0.01 s) with the sensors sampled
+from them, and every estimator on the same runs (:mod:`auv_gym.estimators.report`). Metrics
+per scenario and estimator: RMSE per state and in total, ANEES with its two-sided 95%
+χ²(6N)/N bounds and the share of time steps inside them, ANIS likewise per sensor, total
+log-likelihood, median wall time per predict and per update. The moment predictor against
+Monte Carlo from each scenario's prior, and over the paper's 100 s horizon from its known
+x0 (P0 = 0) where the Gaussian closure departs at high noise; the batched UKF predict
+against filterpy's stock per-sigma-point loop, measured in the same run.
+
+Scenarios: ``paper-low``, ``paper-high`` (eq. 9, 10), ``rough-sea`` (10 × paper-high),
+``thrust`` (alias ``force-proportional``: force-proportional noise under a constant
+force), ``dvl-only`` and ``gyro-only`` (paper-high with one sensor, same truth paths),
+``all`` (default). ``--scenario`` may be repeated or comma-separated.
+
+Output: a Markdown report on stdout, or with ``--json`` one JSON object
+``{"rows": [...], "predictor_check": [...], "closure_check": [...], "ukf_speedup": {...},
+"settings": {...}}``; with ``--out DIR`` also ``DIR/table.md``, ``DIR/results.json``,
+``DIR/<scenario>-rmse.png``, ``DIR/<scenario>-anees.png`` and ``DIR/<scenario>.rrd`` (one
+Rerun recording per scenario: run 0's truth, each estimate ± 3σ, NEES and NIS over time;
+replay with ``auv-gym view FILE``). A progress bar goes to stderr when it is a terminal
+(or with ``--progress``), never to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from auv_gym.cli import UsageError, positive_int, print_json, times_list
+
+DEFAULT_RUNS = 10
+DEFAULT_MC_PATHS = 4000
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "bench", help="benchmarks (estimators: the estimation benchmark of SPEC §6)",
+        description="Benchmarks. 'auv-gym bench estimators --help' for the estimation one.")
+    sub = p.add_subparsers(dest="bench", required=True, parser_class=type(p), metavar="WHAT")
+    e = sub.add_parser(
+        "estimators",
+        help="predictor, EKF (2nd/1st order), UKF, EnKF on the same truth runs: RMSE, "
+             "ANEES/ANIS with χ² bounds, timing; predictor vs Monte Carlo; UKF speed-up",
+        description="Per scenario, N truth runs of the SDE (eq. 3) with the sensors sampled "
+                    "from them, and every estimator on the same runs; the moment predictor "
+                    "against Monte Carlo; the batched UKF predict against filterpy's stock "
+                    "loop, measured in the same run. Prints a Markdown report (or --json).",
+        epilog="rows: scenario, estimator, rmse (per state), rmse_total, anees (time "
+               "average of the run-averaged NEES), anees_bounds (two-sided 95%% "
+               "chi2.ppf([.025,.975], 6N)/N), frac_in_bounds (share of time steps inside), "
+               "anis/anis_bounds/anis_frac_in_bounds (per sensor, dim 3), log_likelihood "
+               "(total per run), us_per_predict/us_per_update (median µs), repairs, "
+               "failures. Defaults finish in about a minute; use --runs 100 for a "
+               "publication-sized run.")
+    e.add_argument("--runs", default=str(DEFAULT_RUNS), metavar="N",
+                   help=f"truth runs per scenario, >= 2 (default {DEFAULT_RUNS})")
+    e.add_argument("--seed", default="0", metavar="S",
+                   help="seed of the truth runs and Monte Carlo checks, >= 0 (default 0)")
+    e.add_argument("--scenario", action="append", default=None, metavar="NAME[,NAME..]",
+                   help="paper-low, paper-high, rough-sea, thrust (= force-proportional), "
+                        "dvl-only, gyro-only or all (default); repeatable")
+    e.add_argument("--estimators", default="all", metavar="NAME,..",
+                   help="predictor, ekf2, ekf1, ukf, enkf or all (default)")
+    e.add_argument("--t-end", default=None, metavar="T",
+                   help="horizon of every scenario, s (default the scenarios' 10 s)")
+    e.add_argument("--mc-paths", default=str(DEFAULT_MC_PATHS), metavar="M",
+                   help="Monte Carlo paths of the predictor checks, >= 2, or 0 to skip them "
+                        f"(default {DEFAULT_MC_PATHS})")
+    e.add_argument("--mc-dt", default="0.01", metavar="DT",
+                   help="SDE step of the Monte Carlo checks, s (default 0.01)")
+    e.add_argument("--closure-times", default="25,50,75,100", metavar="T1,..|none",
+                   help="times of the long-horizon closure check from the paper's x0 with "
+                        "P0 = 0, on paper-low/paper-high/rough-sea (default 25,50,75,100; "
+                        "none to skip)")
+    e.add_argument("--ukf-steps", default="200", metavar="K",
+                   help="predicts per repeat of the UKF speed measurement, or 0 to skip it "
+                        "(default 200)")
+    e.add_argument("--ukf-repeats", default="5", metavar="R",
+                   help="repeats of the UKF speed measurement (median; default 5)")
+    e.add_argument("--clock", default="cpu", metavar="cpu|wall",
+                   help="clock of the UKF speed measurement: cpu (process time, steady on "
+                        "a shared machine; default) or wall")
+    e.add_argument("--enkf-members", default="200", metavar="E",
+                   help="EnKF ensemble size, >= 10 (default 200)")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.add_argument("--out", default=None, metavar="DIR",
+                   help="also write table.md, results.json, PNG plots and one .rrd per "
+                        "scenario to DIR (created)")
+    e.add_argument("--progress", action="store_true",
+                   help="progress bar on stderr even when it is not a terminal")
+    e.set_defaults(run=run)
+
+
+def _int(option: str, text: str, minimum: int) -> int:
+    try:
+        v = int(text)
+    except (TypeError, ValueError):
+        raise UsageError(f"{option}: expected an integer, got {text!r}") from None
+    if v < minimum:
+        raise UsageError(f"{option}: must be >= {minimum}, got {v}")
+    return v
+
+
+def _names(option: str, values: list[str], known: tuple[str, ...],
+           aliases: dict[str, str]) -> list[str]:
+    out: list[str] = []
+    for text in values:
+        for part in str(text).split(","):
+            name = part.strip()
+            if not name:
+                raise UsageError(f"{option}: empty entry in {text!r}")
+            if name == "all":
+                new = list(known)
+            elif aliases.get(name, name) in known:
+                new = [aliases.get(name, name)]
+            else:
+                raise UsageError(f"{option}: unknown {name!r}; known: "
+                                 f"{', '.join((*known, *aliases, 'all'))}")
+            out += [n for n in new if n not in out]
+    return out
+
+
+def _out_dir(text: str | None) -> Path | None:
+    """Validate (and create) the ``--out`` folder before any work is done."""
+    if text is None:
+        return None
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"--out: {text!r} exists and is not a folder")
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise UsageError(f"--out: cannot create {text!r}: {str(existing)!r} is not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise UsageError(f"--out: cannot write to {text!r}: {str(existing)!r} is not "
+                         "writable")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UsageError(f"--out: cannot create {text!r}: {err.strerror or err}") from None
+    return path
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command line that reproduces this run (options that differ from the defaults)."""
+    parts = ["auv-gym", "bench", "estimators"]
+    defaults = {"runs": str(DEFAULT_RUNS), "seed": "0", "estimators": "all", "t_end": None,
+                "mc_paths": str(DEFAULT_MC_PATHS), "mc_dt": "0.01",
+                "closure_times": "25,50,75,100", "ukf_steps": "200", "ukf_repeats": "5",
+                "clock": "cpu", "enkf_members": "200"}
+    for key, default in defaults.items():
+        value = getattr(args, key)
+        if key == "runs" or value != default:
+            parts += [f"--{key.replace('_', '-')}", str(value)]
+    for sc in args.scenario or []:
+        parts += ["--scenario", sc]
+    if args.json:
+        parts.append("--json")
+    if args.out is not None:
+        parts += ["--out", args.out]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+class _Progress:
+    """A tqdm bar on stderr, or nothing."""
+
+    def __init__(self, enabled: bool, total: int) -> None:
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, file=sys.stderr, unit="run", dynamic_ncols=True)
+
+    def describe(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.set_description(text)
+
+    def __call__(self, n: int = 1) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.bench != "estimators":  # pragma: no cover (argparse only offers estimators)
+        raise UsageError(f"bench: unknown benchmark {args.bench!r}")
+    from auv_gym.estimators import ESTIMATORS
+    from auv_gym.estimators import report as rp
+    from auv_gym.estimators.timing import CLOCKS, ukf_speedup
+
+    n_runs = _int("--runs", args.runs, 2)
+    seed = _int("--seed", args.seed, 0)
+    scen_names = _names("--scenario", args.scenario or ["all"], rp.BENCH_SCENARIOS,
+                        rp.SCENARIO_ALIASES)
+    est_names = _names("--estimators", [args.estimators], ESTIMATORS, {})
+    t_end = None
+    if args.t_end is not None:
+        (t_end,) = times_list("--t-end", args.t_end)
+        if t_end <= 0:
+            raise UsageError(f"--t-end: must be > 0, got {t_end}")
+    mc_paths = _int("--mc-paths", args.mc_paths, 0)
+    if mc_paths == 1:
+        raise UsageError("--mc-paths: must be 0 (skip) or >= 2, got 1")
+    (mc_dt,) = times_list("--mc-dt", args.mc_dt)
+    if not 0 < mc_dt <= 0.1:
+        raise UsageError(f"--mc-dt: must be in (0, 0.1] s, got {mc_dt}")
+    closure_times: list[float] = []
+    if args.closure_times.strip().lower() != "none":
+        closure_times = times_list("--closure-times", args.closure_times)
+        if any(t <= 0 for t in closure_times):
+            raise UsageError("--closure-times: times must be > 0 (P0 = 0 at t = 0), got "
+                             f"{args.closure_times!r}")
+    ukf_steps = _int("--ukf-steps", args.ukf_steps, 0)
+    ukf_repeats = positive_int("--ukf-repeats", args.ukf_repeats)
+    if args.clock not in CLOCKS:
+        raise UsageError(f"--clock: expected wall or cpu, got {args.clock!r}")
+    members = _int("--enkf-members", args.enkf_members, 10)
+    out_dir = _out_dir(args.out)
+
+    scenarios = []
+    for name in scen_names:
+        sc = rp.bench_scenario(name)
+        scenarios.append(sc if t_end is None else sc.replace(t_end=t_end))
+    closure_sc = [sc for sc in scenarios if sc.name in rp.CLOSURE_SCENARIOS] \
+        if mc_paths and closure_times else []
+    options = {"enkf": {"n_members": members, "seed": seed}}
+
+    per_sc = sum(1 if e in rp.OPEN_LOOP else n_runs for e in est_names)
+    total = len(scenarios) * per_sc
+    progress = _Progress(bool(args.progress or sys.stderr.isatty()), total)
+    t_start = time.perf_counter()
+    reports = []
+    checked: set[str] = set()
+    try:
+        for sc in scenarios:
+            progress.describe(sc.name)
+            check_times = None
+            key = repr((sc.params, sc.noise, sc.tau, sc.x0_mean, sc.P0_std, sc.t_end))
+            if mc_paths and key not in checked:
+                check_times = rp.check_times_for(sc.t_end)
+            rep = rp.run_scenario(sc, est_names, n_runs=n_runs, seed=seed, options=options,
+                                  check_times=check_times, mc_paths=max(mc_paths, 2),
+                                  mc_dt=mc_dt, on_run=progress)
+            checked.add(key)
+            reports.append(rep)
+        progress.describe("closure check")
+        closures = [rp.run_closure(sc, closure_times, n_paths=mc_paths, dt=mc_dt, seed=seed)
+                    for sc in closure_sc]
+        speed = None
+        if ukf_steps:
+            progress.describe("UKF speed")
+            speed = ukf_speedup(rp.bench_scenario("paper-high"), steps=ukf_steps,
+                                repeats=ukf_repeats, clock=args.clock)
+    finally:
+        progress.close()
+    elapsed = time.perf_counter() - t_start
+
+    settings = {
+        "command": _command(args),
+        "runs": n_runs, "seed": seed, "scenarios": [sc.name for sc in scenarios],
+        "estimators": est_names,
+        "t_end": {sc.name: sc.t_end for sc in scenarios},
+        "truth": {"scheme": "sra", "dt": 0.01},
+        "mc_paths": mc_paths, "mc_dt": mc_dt, "closure_times": closure_times,
+        "enkf_members": members, "ukf_steps": ukf_steps, "ukf_repeats": ukf_repeats,
+        "clock": args.clock, "elapsed_s": elapsed,
+    }
+    doc = rp.results_document(reports, closures, speed, settings)
+    md = rp.markdown_report(reports, closures, speed, settings)
+    if out_dir is not None:
+        try:
+            (out_dir / "table.md").write_text(md)
+            (out_dir / "results.json").write_text(json.dumps(doc, allow_nan=False, indent=1)
+                                                  + "\n")
+            for rep in reports:
+                rp.plot_scenario(rep, out_dir)
+                rp.write_recording(rep, out_dir / f"{rep.scenario.name}.rrd")
+        except OSError as err:
+            raise UsageError(f"--out: cannot write to {str(out_dir)!r}: "
+                             f"{err.strerror or err}") from None
+    if args.json:
+        print_json(doc)
+    else:
+        sys.stdout.write(md)
+        if out_dir is not None:
+            print(f"\nwritten to {out_dir}/ (table.md, results.json, PNGs, .rrd) in "
+                  f"{elapsed:.0f} s")
+    return 0

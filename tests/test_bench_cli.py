@@ -1,0 +1,277 @@
+"""``auv-gym bench estimators``: the JSON rows, the files of --out, the Rerun recording read
+back against an independent recomputation, the results the issue asks for, bad input.
+
+The oracles are the library's own building blocks run directly (simulate_truth with the same
+seed, run_filter/run_estimator, evaluate), which tests/test_estimators.py checks against
+eq. 5, filterpy's textbook update and χ² laws; here they show that the command reports
+exactly those numbers. The consistency and accuracy assertions use the setting where
+tests/test_estimators.py shows they hold (N = 20, 4 s, seed 2024).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from auv_gym import rerun_log as rl
+from auv_gym.cli import main
+from auv_gym.dynamics import STATE_NAMES
+from auv_gym.estimators import (
+    chi2_bounds,
+    evaluate,
+    make_estimator,
+    nees,
+    run_estimator,
+    run_filter,
+    simulate_truth,
+)
+from auv_gym.estimators.report import (
+    BENCH_SCENARIOS,
+    ROW_KEYS,
+    bench_scenario,
+    run_closure,
+)
+from auv_gym.estimators.runner import run_open_loop
+from auv_gym.estimators.timing import ukf_speedup
+
+ISSUE_KEYS = {"scenario", "estimator", "rmse", "rmse_total", "anees", "anees_bounds",
+              "frac_in_bounds", "anis", "us_per_predict", "us_per_update"}
+SMALL = ["--runs", "3", "--seed", "7", "--t-end", "1", "--scenario", "paper-high",
+         "--scenario", "gyro-only", "--estimators", "predictor,ekf2,ukf", "--mc-paths", "300",
+         "--closure-times", "2", "--ukf-steps", "2", "--ukf-repeats", "1"]
+
+
+def run_cli(capsys, argv):
+    rc = main(["bench", "estimators", *argv])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """One small run through the CLI with --json and --out (computed once)."""
+    out_dir = tmp_path_factory.mktemp("bench") / "out"
+    with pytest.MonkeyPatch.context() as mp:
+        import io
+        import sys
+
+        buf = io.StringIO()
+        mp.setattr(sys, "stdout", buf)
+        rc = main(["bench", "estimators", *SMALL, "--json", "--out", str(out_dir)])
+    return rc, json.loads(buf.getvalue()), out_dir
+
+
+@pytest.fixture(scope="module")
+def truth_small():
+    sc = bench_scenario("paper-high").replace(t_end=1.0)
+    return simulate_truth(sc, 3, seed=7)
+
+
+def test_json_rows_have_the_issue_keys_and_one_row_per_pair(small):
+    rc, doc, _ = small
+    assert rc == 0
+    assert set(doc) == {"rows", "predictor_check", "closure_check", "ukf_speedup",
+                        "settings"}
+    pairs = [(r["scenario"], r["estimator"]) for r in doc["rows"]]
+    assert pairs == [(s, e) for s in ("paper-high", "gyro-only")
+                     for e in ("predictor", "ekf2", "ukf")]
+    for r in doc["rows"]:
+        assert ISSUE_KEYS <= set(r) and set(r) == set(ROW_KEYS)
+        assert list(r["rmse"]) == list(STATE_NAMES)
+        lo, hi = r["anees_bounds"]
+        assert (lo, hi) == pytest.approx(chi2_bounds(6, 3))
+        assert 0.0 <= r["frac_in_bounds"] <= 1.0
+        assert r["us_per_predict"] > 0 and r["us_per_update"] > 0
+    gyro_only = [r for r in doc["rows"] if r["scenario"] == "gyro-only"]
+    assert all(set(r["anis"]) == {"gyro"} for r in gyro_only)
+    assert doc["settings"]["runs"] == 3 and doc["settings"]["seed"] == 7
+    assert doc["settings"]["command"].startswith("auv-gym bench estimators --runs 3")
+    # gyro-only has paper-high's model and prior: one Monte Carlo check serves both.
+    assert [c["scenario"] for c in doc["predictor_check"]] == ["paper-high"]
+    assert [c["scenario"] for c in doc["closure_check"]] == ["paper-high"]
+    sp = doc["ukf_speedup"]
+    assert sp["max_abs_diff_x"] == 0.0 and sp["max_abs_diff_P"] == 0.0 and sp["speedup"] > 0
+
+
+def test_rows_equal_the_library_on_the_same_truth(small, truth_small):
+    _, doc, _ = small
+    truth = truth_small
+    sc = truth.scenario
+    rows = {r["estimator"]: r for r in doc["rows"] if r["scenario"] == "paper-high"}
+    for name in ("ekf2", "ukf", "predictor"):
+        # The predictor the slow way: a full run per truth run (the command runs it once).
+        m = evaluate(run_estimator(make_estimator(name, sc), truth), truth)
+        r = rows[name]
+        np.testing.assert_allclose([r["rmse"][s] for s in STATE_NAMES], m.rmse, rtol=1e-12)
+        assert r["rmse_total"] == pytest.approx(m.rmse_total, rel=1e-12)
+        assert r["anees"] == pytest.approx(m.nees.mean, rel=1e-9)
+        assert r["frac_in_bounds"] == m.nees.fraction_inside
+        for s, c in m.nis.items():
+            assert r["anis"][s] == pytest.approx(c.mean, rel=1e-9)
+            assert r["anis_frac_in_bounds"][s] == c.fraction_inside
+        assert r["log_likelihood"] == pytest.approx(m.log_likelihood, rel=1e-9)
+
+
+def test_open_loop_runner_equals_the_full_runner(truth_small):
+    truth = truth_small
+    pred = make_estimator("predictor", truth.scenario)
+    a, b = run_open_loop(pred, truth), run_estimator(pred, truth)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(a.P, b.P, rtol=0, atol=1e-18)
+    for s in b.nis:
+        np.testing.assert_allclose(a.nis[s], b.nis[s], rtol=1e-10)
+        np.testing.assert_allclose(a.log_likelihood[s], b.log_likelihood[s], rtol=1e-10)
+    # A filter changes its belief at an update: the open-loop shortcut refuses it.
+    with pytest.raises(ValueError, match="not open-loop"):
+        run_open_loop(make_estimator("ekf2", truth.scenario), truth)
+
+
+def test_out_dir_has_table_json_plots_and_recordings(small):
+    _, doc, out = small
+    assert json.loads((out / "results.json").read_text()) == doc
+    table = (out / "table.md").read_text()
+    body = [ln for ln in table.splitlines() if ln.startswith("| paper-high | ")
+            or ln.startswith("| gyro-only | ")]
+    # 6 benchmark rows, then 3 check rows (paper-high) and 1 closure row (paper-high).
+    assert len(body) == 6 + 3 + 1
+    assert "UKF predict" in table and doc["settings"]["command"] in table
+    for name in ("paper-high", "gyro-only"):
+        for kind in ("rmse", "anees"):
+            png = out / f"{name}-{kind}.png"
+            assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        ok, msg = rl.verify(out / f"{name}.rrd")
+        assert ok, msg
+
+
+def test_recording_reads_back_as_run_0(small, truth_small):
+    _, _, out = small
+    truth = truth_small
+    sc = truth.scenario
+    r = rl.RecordingReader(out / "paper-high.rrd")
+    ents = r.entity_paths()
+    T = truth.times.size
+    for i in range(len(STATE_NAMES)):
+        t, v = r.scalars(rl.state_entity(i), "sim_time")
+        assert t.size == T
+        np.testing.assert_allclose(t, truth.times, atol=1e-9)
+        np.testing.assert_array_equal(v, truth.states[0, :, i])
+    for name in ("predictor", "ekf2", "ukf"):
+        run = run_filter(make_estimator(name, sc), truth.times, truth.run_measurements(0),
+                         sc.sensors, truth.x0_mean, truth.P0)
+        for i in range(6):
+            base = rl.state_entity(i, rl.estimate_root(name))
+            assert {f"{base}/mean", f"{base}/lower", f"{base}/upper"} <= ents
+            _, m = r.scalars(f"{base}/mean", "sim_time")
+            _, up = r.scalars(f"{base}/upper", "sim_time")
+            assert m.size == T
+            np.testing.assert_allclose(m, run.x[:, i], rtol=0, atol=1e-15)
+            np.testing.assert_allclose(up - m, 3 * np.sqrt(run.P[:, i, i]), rtol=1e-9)
+        t, ne = r.scalars(f"nees/{name}/value", "sim_time")
+        assert t.size == T
+        np.testing.assert_allclose(ne, nees(run.x, run.P, truth.states[0]), rtol=1e-9)
+        _, lo = r.scalars(f"nees/{name}/lower", "sim_time")
+        np.testing.assert_allclose(lo, chi2_bounds(6, 1)[0])
+        # NIS of both sensors (both 3-D) at their update instants.
+        tn, _ = r.scalars(f"nis/{name}/value", "sim_time")
+        assert tn.size == sum(v.size for v in run.nis.values())
+    views = {v["name"] for v in r.views()}
+    assert {"NEES", "NIS"} <= views
+
+
+@pytest.fixture(scope="module")
+def consistency_run():
+    """paper-low and paper-high, N = 20 runs of 4 s (seed 2024), through the CLI."""
+    import io
+    import sys
+
+    with pytest.MonkeyPatch.context() as mp:
+        buf = io.StringIO()
+        mp.setattr(sys, "stdout", buf)
+        rc = main(["bench", "estimators", "--runs", "20", "--seed", "2024", "--t-end", "4",
+                   "--scenario", "paper-low,paper-high", "--estimators",
+                   "predictor,ekf2,ukf", "--mc-paths", "0", "--ukf-steps", "0", "--json"])
+    assert rc == 0
+    doc = json.loads(buf.getvalue())
+    return {(r["scenario"], r["estimator"]): r for r in doc["rows"]}
+
+
+@pytest.mark.parametrize("sc_name", ["paper-low", "paper-high"])
+@pytest.mark.parametrize("est", ["ekf2", "ukf"])
+def test_filters_consistent_and_far_better_than_predictor(consistency_run, sc_name, est):
+    f, p = consistency_run[sc_name, est], consistency_run[sc_name, "predictor"]
+    lo, hi = f["anees_bounds"]
+    assert (lo, hi) == pytest.approx(chi2_bounds(6, 20))
+    assert lo < f["anees"] < hi
+    # The share of (strongly correlated) time steps inside: a majority (see
+    # tests/test_estimators.py::test_filters_are_consistent for why not 95%).
+    assert f["frac_in_bounds"] >= 0.6
+    assert f["rmse_total"] < p["rmse_total"] / 4
+    assert all(f["rmse"][s] < p["rmse"][s] / 3 for s in STATE_NAMES)
+    assert f["repairs"] == 0 and f["failures"] == 0
+
+
+def test_closure_holds_at_low_noise_and_departs_at_rough_sea():
+    # The paper's section 4 setting (x0 known, P0 = 0, tau = 0) to 100 s, M paths. At
+    # paper-low the law stays Gaussian: mean errors are within 4.5 standard errors and
+    # variances within 4.5 times their sampling error sqrt(2/M) (12 values each). Ten times
+    # paper-high the closure's mean is off by about 0.1 σ at 100 s, i.e. 0.1 √M ≈ 6
+    # standard errors: beyond what the low-noise case shows.
+    M = 4000
+    low = run_closure(bench_scenario("paper-low"), [50.0, 100.0], n_paths=M, dt=0.02, seed=3)
+    assert np.max(np.abs(low.check.mean_z)) < 4.5
+    assert np.max(np.abs(low.check.rel_var_error)) < 4.5 * math.sqrt(2 / M)
+    assert np.all((low.check.nees > low.check.nees_lower)
+                  & (low.check.nees < low.check.nees_upper))
+    rough = run_closure(bench_scenario("rough-sea"), [100.0], n_paths=M, dt=0.02, seed=3)
+    assert np.max(np.abs(rough.check.mean_z)) > 5.0
+
+
+def test_ukf_speedup_compares_the_same_model():
+    sp = ukf_speedup(bench_scenario("thrust"), steps=2, repeats=1, clock="cpu")
+    assert sp["max_abs_diff_x"] == 0.0 and sp["max_abs_diff_P"] == 0.0
+    assert sp["sigma_points"] == 13 and sp["speedup"] > 0
+    with pytest.raises(ValueError, match="steps"):
+        ukf_speedup(bench_scenario("thrust"), steps=0)
+    with pytest.raises(ValueError, match="clock"):
+        ukf_speedup(bench_scenario("thrust"), clock="sundial")
+
+
+def test_scenarios_and_aliases():
+    assert bench_scenario("force-proportional") == bench_scenario("thrust")
+    assert bench_scenario("dvl-only").sensors.names == ("dvl",)
+    assert bench_scenario("gyro-only").sensors.names == ("gyro",)
+    assert bench_scenario("gyro-only").noise == bench_scenario("paper-high").noise
+    assert len(BENCH_SCENARIOS) == 6
+    with pytest.raises(ValueError, match="unknown scenario"):
+        bench_scenario("calm")
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--scenario", "calm"], "--scenario"),
+    (["--scenario", "paper-low,"], "--scenario"),
+    (["--estimators", "kalman"], "--estimators"),
+    (["--runs", "1"], "--runs"),
+    (["--runs", "ten"], "--runs"),
+    (["--seed", "-1"], "--seed"),
+    (["--t-end", "0"], "--t-end"),
+    (["--mc-paths", "1"], "--mc-paths"),
+    (["--closure-times", "0,50"], "--closure-times"),
+    (["--enkf-members", "3"], "--enkf-members"),
+    (["--clock", "sundial"], "--clock"),
+])
+def test_bad_input_exits_2_naming_the_option(capsys, argv, option):
+    rc, out, err = run_cli(capsys, argv)
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and option in err
+
+
+def test_unwritable_out_exits_2_before_any_work(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    rc, out, err = run_cli(capsys, ["--out", str(blocker / "sub")])
+    assert rc == 2 and out == "" and err.count("\n") == 1 and "--out" in err
+    rc, out, err = run_cli(capsys, ["--out", str(blocker)])
+    assert rc == 2 and out == "" and "--out" in err and "not a folder" in err
