@@ -265,7 +265,7 @@ def test_spec_identities_within_monte_carlo_error(backend: str, scheme: str, dt:
 
     Bound: |mean - exact| <= 4 SE + bias, SE from the sample std over the n paths.
     Bias: SRA1 has weak order 2 (O(dt²) here, below 1e-3 SE: taken as 0). EM adds
-    h² aᵀAa per step to E Q (a the drift), i.e. dt ∫ E[aᵀAa] ds in total, bounded by
+    h² aᵀAa per step to E Q (a the drift), i.e. dt ∫ E[aᵀAa] ds in total, estimated by
     dt · t · max over output times of the sample E[aᵀAa]. The test also checks its power:
     the value without the noise term (Q(0)) lies more than 10 SE away.
     """
