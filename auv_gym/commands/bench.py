@@ -59,7 +59,7 @@ def add_parser(subparsers: Any) -> None:
                     "against Monte Carlo; the batched UKF predict against filterpy's stock "
                     "loop, measured in the same run. Prints a Markdown report (or --json).",
         epilog="rows: scenario, estimator, rmse (per state), rmse_total, anees (time "
-               "average of the run-averaged NEES), anees_bounds (two-sided 95%% "
+               "average of the run-averaged NEES), anees_bounds (two-sided 95% "
                "chi2.ppf([.025,.975], 6N)/N), frac_in_bounds (share of time steps inside), "
                "anis/anis_bounds/anis_frac_in_bounds (per sensor, dim 3), log_likelihood "
                "(total per run), us_per_predict/us_per_update (median µs), repairs, "

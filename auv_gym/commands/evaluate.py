@@ -166,7 +166,7 @@ def add_parser(subparsers: Any) -> None:
         epilog=(
             "metrics: mean_return = mean of the undiscounted episode returns; "
             "std_return = their sample standard deviation (ddof=1); "
-            "ci95 = [lo, hi], the 95%% Student-t interval of the mean return "
+            "ci95 = [lo, hi], the 95% Student-t interval of the mean return "
             "(mean ± t(0.975, N-1)·std/√N); "
             "failure_rate = fraction of episodes ended by lost control (|v| > 5 m/s or "
             "|ω| > 5 rad/s); "
