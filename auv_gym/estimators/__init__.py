@@ -6,6 +6,8 @@ All estimators share one interface (:class:`Estimator`: ``reset``, ``predict_to`
 into the metrics. :func:`make_estimator` builds any of them by name for a scenario;
 :func:`benchmark` does all of it for one scenario (what ``auv-gym bench estimators``
 calls), :func:`predictor_check` compares the predictor with Monte Carlo.
+:mod:`auv_gym.estimators.report` builds that command's report (rows, Markdown, plots,
+Rerun recordings) and :mod:`auv_gym.estimators.timing` its UKF speed ratio.
 
 ==============  ==========================================================================
 ``predictor``   the paper's moment predictor, eq. 5a/5b, no observations
@@ -41,7 +43,13 @@ from auv_gym.estimators.metrics import (
     rmse,
 )
 from auv_gym.estimators.predictor import MomentPredictor
-from auv_gym.estimators.runner import EstimatorRuns, FilterRun, run_estimator, run_filter
+from auv_gym.estimators.runner import (
+    EstimatorRuns,
+    FilterRun,
+    run_estimator,
+    run_filter,
+    run_open_loop,
+)
 from auv_gym.estimators.safety import repair_psd
 from auv_gym.estimators.truth import SCENARIOS, Scenario, TruthSet, scenario, simulate_truth
 from auv_gym.estimators.ukf import BatchedUKF, van_loan
@@ -77,6 +85,7 @@ __all__ = [
     "rmse",
     "run_estimator",
     "run_filter",
+    "run_open_loop",
     "scenario",
     "simulate_truth",
     "van_loan",

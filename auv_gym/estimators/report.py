@@ -426,7 +426,9 @@ def markdown_report(reports: Sequence[ScenarioReport], closures: Sequence[Closur
                 f"{m} SDE paths from x0 ~ N(m0, P0). Mean error over its standard error "
                 "(≈ N(0,1) if right), relative covariance error ‖C_MC − P‖_F/‖P‖_F, relative "
                 f"variance errors (sampling error ≈ {100 * math.sqrt(2 / m):.1f}%), and the "
-                "NEES of the Monte Carlo samples against the predicted Gaussian (6 if right).",
+                "NEES of the Monte Carlo samples against the predicted Gaussian (6 if right). "
+                "One check per distinct model and prior (dvl-only and gyro-only have "
+                "paper-high's).",
                 "", check_table(entries), ""]
     if closures:
         m = closures[0].check.n_samples

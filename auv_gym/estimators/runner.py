@@ -230,7 +230,7 @@ def run_open_loop(estimator: Estimator, truth: TruthSet,
         w = np.linalg.solve(np.broadcast_to(L, (n, *L.shape)), y[..., None])[..., 0]
         v = np.sum(w * w, axis=-1)
         logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
-        if not np.allclose(v[0], one.nis[s.name], rtol=1e-9, atol=1e-12):
+        if not np.allclose(v[0], one.nis[s.name], rtol=1e-9, atol=1e-12, equal_nan=True):
             raise ValueError(f"{estimator.name} is not open-loop: its belief changed at a "
                              f"{s.name} update")
         nis[s.name] = v
