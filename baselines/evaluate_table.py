@@ -52,7 +52,11 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_AGENTS: dict[str, Path] = {
     "sac": MODELS_DIR / "sac_auvstabilize.zip",
     "ppo": MODELS_DIR / "ppo_auvstabilize.zip",
+    # the SAC configuration trained under force-proportional noise instead
+    "sac-fp": MODELS_DIR / "sac_auvstabilize_forceprop.zip",
 }
+#: Points per trail strip in the recorded episodes (keeps the file small).
+TRAIL_POINTS = 60
 
 
 def _make_env(noise: str, episodes: int) -> Any:
@@ -163,7 +167,8 @@ def write_episodes(path: str | os.PathLike[str], policies: Mapping[str, str], no
                    recording_name=f"AUVStabilize-v0 {noise}, seed {seed}: "
                                   + ", ".join(names)) as rec:
         for n in names:
-            run_episode(policies[n], noise, seed).log(rec, prefix=f"policy/{n}")
+            run_episode(policies[n], noise, seed).log(rec, prefix=f"policy/{n}",
+                                                      trail_max_points=TRAIL_POINTS)
     return Path(path)
 
 
