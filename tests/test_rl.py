@@ -145,6 +145,21 @@ def _params(model) -> dict[str, torch.Tensor]:
     return {k: v.clone() for k, v in model.policy.state_dict().items()}
 
 
+def test_sac_training_is_reproducible_for_a_seed(tmp_path: Path):
+    """Two tiny SAC runs (centered actor, VecNormalize, action margin, lr schedule, with
+    gradient steps) from the same seed give bitwise equal weights and statistics."""
+    hp = {**TINY["sac"], "policy": "baselines.sb3_policies:CenteredSACPolicy",
+          "eval_freq": 0}
+    runs = [train("sac", seed=4, out=tmp_path / f"run{k}", hyperparams=hp, progress=False,
+                  log_curves=False) for k in range(2)]
+    a, b = (_params(r.model) for r in runs)
+    assert a.keys() == b.keys() and "actor.rest_obs" in a
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+    np.testing.assert_array_equal(runs[0].vec_normalize.obs_rms.mean,
+                                  runs[1].vec_normalize.obs_rms.mean)
+
+
 def test_training_is_reproducible_for_a_seed(tmp_path: Path):
     runs = [train("ppo", seed=s, out=tmp_path / f"run{k}", hyperparams=TINY["ppo"],
                   progress=False, log_curves=False) for k, s in enumerate((5, 5, 6))]
