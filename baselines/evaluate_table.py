@@ -56,7 +56,7 @@ DEFAULT_AGENTS: dict[str, Path] = {
     "sac-fp": MODELS_DIR / "sac_auvstabilize_forceprop.zip",
 }
 #: Points per trail strip in the recorded episodes (keeps the file small).
-TRAIL_POINTS = 60
+TRAIL_POINTS = 16
 
 
 def _make_env(noise: str, episodes: int) -> Any:
@@ -247,16 +247,19 @@ def markdown(table: Mapping[str, Any]) -> str:
 
 
 def plot(table: Mapping[str, Any], path: str | os.PathLike[str]) -> Path:
-    """Bar chart: cost (-mean return, log scale) per policy with its 95 % CI, per scenario."""
+    """Two rows per scenario: the cost (-mean return, log scale) of every policy with its
+    95 % CI, and the paired gap to the best classical controller (%, 95 % CI) of the
+    policies that stabilize (the zero action's gap, thousands of %, is left out there)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     scen = table["scenarios"]
-    fig, axes = plt.subplots(1, len(scen), figsize=(3.2 * len(scen), 3.4), sharey=True,
+    fig, axes = plt.subplots(2, len(scen), figsize=(3.3 * len(scen), 6.2), sharey="row",
                              squeeze=False)
-    for ax, (sname, s) in zip(axes[0], scen.items()):
+    for j, (sname, s) in enumerate(scen.items()):
+        ax = axes[0][j]
         names = list(s["policies"])
         cost = np.array([-s["policies"][n]["mean_return"] for n in names])
         ci = np.array([s["policies"][n]["ci95"] for n in names])
@@ -271,13 +274,28 @@ def plot(table: Mapping[str, Any], path: str | os.PathLike[str]) -> Path:
             if fr > 0:
                 ax.annotate(f"fail {fr:.0%}", (i, cost[i]), ha="center", va="bottom",
                             fontsize=7)
+        ax = axes[1][j]
+        gap_names = [n for n in names if n != "zero" and n != s["best_classical"]
+                     and "vs_best_classical" in s["policies"][n]]
+        gaps = np.array([100 * s["policies"][n]["vs_best_classical"]["relative"]
+                         for n in gap_names])
+        gci = np.array([[100 * v for v in s["policies"][n]["vs_best_classical"]
+                         ["relative_ci95"]] for n in gap_names]).reshape(-1, 2)
+        gerr = np.abs(np.stack([gaps - gci[:, 0], gci[:, 1] - gaps])) if gap_names else None
+        ax.bar(gap_names, gaps, yerr=gerr, capsize=3,
+               color=["#999999" if n in CLASSICAL else "#1f77b4" for n in gap_names])
+        ax.axhline(-5.0, color="#d62728", lw=0.8, ls="--")
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.grid(axis="y", alpha=0.3)
+        ax.set_xlabel(f"vs {s['best_classical']}")
     axes[0][0].set_ylabel("cost = -mean return (log)")
-    fig.suptitle(f"AUVStabilize-v0: {table['episodes']} episodes per bar, 95 % CI",
-                 fontsize=10)
+    axes[1][0].set_ylabel("paired return gap to best classical [%]\n(dashed: -5 %)")
+    fig.suptitle(f"AUVStabilize-v0: {table['episodes']} episodes per bar (same seeds), "
+                 "95 % CI", fontsize=10)
     fig.tight_layout()
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=120)
+    fig.savefig(p, dpi=110)
     plt.close(fig)
     return p
 

@@ -202,11 +202,11 @@ SHIPPED = DEFAULT_AGENTS["sac"]
 
 def test_shipped_sac_policy_clearly_beats_the_zero_action():
     """On 5 episodes (seeds 0-4, the same for both policies) the shipped SAC policy's cost
-    is below a tenth of the zero action's on every episode. Measured with 100 episodes:
-    the zero action's mean return is about -610 (the vehicle tumbles for 30 s), LQR's
-    about -15 and the shipped SAC's within a few percent of LQR (README table), a ratio
-    of about 0.025, so 0.1 leaves a wide margin and still fails for any policy that does
-    not stabilize the vehicle."""
+    is below a tenth of the zero action's on every episode. Measured on seeds 0-99
+    (baselines/eval/table.md): mean return -595.8 for the zero action (the vehicle keeps
+    tumbling for 30 s), -14.51 for LQR, -14.98 for the shipped SAC (3.3 % below LQR): a
+    cost ratio of about 0.025, so 0.1 leaves a wide margin and still fails for any policy
+    that does not stabilize the vehicle (a SAC run of only 4,000 steps scored about -75)."""
     assert SHIPPED.is_file(), "the shipped SAC policy is missing"
     meta = json.loads(SHIPPED.with_suffix(".json").read_text())
     assert meta["algo"] == "sac" and "command" in meta and "versions" in meta
