@@ -516,9 +516,9 @@ def train(
 
 def export_model(run_dir: str | os.PathLike[str], dest: str | os.PathLike[str], *,
                  which: str = "best", command: str | None = None) -> dict[str, Any]:
-    """Copy a run's model and statistics to ``dest.zip`` / ``dest_vecnormalize.pkl`` (and
-    its learning curves to ``dest_train.rrd``) and record how it was made in ``dest.json``
-    (the run's metadata.json, plus what was copied).
+    """Copy a run's model and statistics to ``dest.zip`` / ``dest_vecnormalize.pkl`` and
+    record how it was made in ``dest.json`` (the run's metadata.json, plus what was copied;
+    the learning curves stay in the run's train.rrd: recordings are not committed).
 
     Args:
         run_dir: a :func:`train` output directory.
@@ -546,9 +546,6 @@ def export_model(run_dir: str | os.PathLike[str], dest: str | os.PathLike[str], 
     if vn.is_file():
         shutil.copyfile(vn, d.with_name(d.name + VECNORM_SUFFIX))
         files.append(d.name + VECNORM_SUFFIX)
-    if (run / "train.rrd").is_file():  # the learning curves (small)
-        shutil.copyfile(run / "train.rrd", d.with_name(d.name + "_train.rrd"))
-        files.append(d.name + "_train.rrd")
     meta["exported"] = {"from": str(src), "which": which, "files": files,
                         "export_command": command}
     if which == "best" and meta.get("eval"):
