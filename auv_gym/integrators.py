@@ -145,7 +145,10 @@ def _check_dt(dt: object) -> float:
     return v
 
 
-def _check_times(times: npt.ArrayLike) -> Array:
+def check_times(times: npt.ArrayLike) -> Array:
+    """Output times as a 1-D float64 array: finite, >= 0, non-decreasing (a scalar is one
+    time); ValueError naming ``times`` otherwise. Shared by the SDE drivers and the moment
+    predictor."""
     try:
         t = np.asarray(times, dtype=np.float64)
     except (TypeError, ValueError):
@@ -252,7 +255,7 @@ def _problem(params: VehicleParams, noise: NoiseModel, x0: npt.ArrayLike, tau: n
     step = _check_dt(dt)
     sch = _check_choice("scheme", scheme, SCHEMES)
     be = _check_choice("backend", backend, BACKENDS)
-    t = _check_times(times)
+    t = check_times(times)
     tau_arr = _check_vec6("tau", tau)
     x = _check_x0(x0, n)
     g = _noise_diag(noise, tau_arr, params)

@@ -60,6 +60,7 @@ from numba import njit
 from scipy.integrate import solve_ivp
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift, hessian, jacobian
+from auv_gym.integrators import check_times
 from auv_gym.noise import NoiseModel, diffusion_cov
 
 __all__ = [
@@ -384,19 +385,6 @@ def _check_cov(P: npt.ArrayLike, name: str, batch_shape: tuple[int, ...] = ()) -
     return arr
 
 
-def _check_times(times: npt.ArrayLike) -> Array:
-    t = np.asarray(times, dtype=np.float64)
-    if t.ndim != 1 or t.size == 0:
-        raise ValueError(f"times must be a non-empty 1-D sequence, got shape {t.shape}")
-    if not np.all(np.isfinite(t)):
-        raise ValueError(f"times must be finite, got {t.tolist()}")
-    if np.any(t < 0):
-        raise ValueError(f"times must be >= 0, got {t.tolist()}")
-    if np.any(np.diff(t) < 0):
-        raise ValueError("times must be in non-decreasing order")
-    return t
-
-
 def _check_tolerances(rtol: float, atol: float) -> None:
     for name, v in (("rtol", rtol), ("atol", atol)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -447,7 +435,7 @@ def predict(
     """
     x0 = _check_state(x0, "x0")
     tau = _check_state(tau, "tau")
-    t = _check_times(times)
+    t = check_times(times)
     P0 = np.zeros((STATE_DIM, STATE_DIM)) if P0 is None else _check_cov(P0, "P0")
     _check_tolerances(rtol, atol)
     if isinstance(max_nfev, bool) or not isinstance(max_nfev, int) or max_nfev < 1:
