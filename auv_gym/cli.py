@@ -12,8 +12,10 @@ import importlib
 import itertools
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -121,6 +123,35 @@ def positive_float(option: str, text: str) -> float:
     if v <= 0:
         raise UsageError(f"{option}: must be > 0, got {v}")
     return v
+
+
+def check_creatable(option: str, text: str, folder: Path) -> None:
+    """UsageError (naming ``option``) unless ``folder`` exists as a writable folder or can
+    be created: its nearest existing ancestor must be a writable folder. ``text`` is the
+    user's spelling of the destination, for the message."""
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise UsageError(f"{option}: cannot create {text!r}: {str(existing)!r} is not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise UsageError(f"{option}: cannot write {text!r}: folder {str(existing)!r} is not "
+                         "writable")
+
+
+def output_folder(option: str, text: str | None) -> Path | None:
+    """Validate and create an output folder before any work is done (None: not asked)."""
+    if text is None:
+        return None
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{option}: {text!r} exists and is not a folder")
+    check_creatable(option, text, path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UsageError(f"{option}: cannot create {text!r}: {err.strerror or err}") from None
+    return path
 
 
 def print_json(obj: Any) -> None:

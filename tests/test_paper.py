@@ -108,3 +108,14 @@ def test_recordings_replay_the_figures(rep, tmp_path):
         np.testing.assert_array_equal(mc, res.grid_mc_mean[:, 5])
         _, path0 = reader.scalars("mc/paths/v/vy/0", timeline=rl.TIMELINE_TIME)
         np.testing.assert_array_equal(path0, res.sample_path[:, 1])
+
+
+def test_cli_rejects_an_unusable_out_before_computing(tmp_path, capsys):
+    from auv_gym.cli import main
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    for out in (str(blocker), str(blocker / "sub")):
+        assert main(["paper", "--out", out, "--paths", "2"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--out" in err[0]

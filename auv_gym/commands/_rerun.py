@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from auv_gym.cli import UsageError
+from auv_gym.cli import UsageError, check_creatable
 
 #: Points of the display grid on which ``simulate``/``predict`` log their curves.
 DISPLAY_POINTS = 1000
@@ -42,15 +42,7 @@ def rerun_path(option: str, text: str | None) -> Path | None:
         raise UsageError(f"{option}: a Rerun recording must end in .rrd, got {text!r}")
     if path.is_dir():
         raise UsageError(f"{option}: {text!r} is a folder, expected a file name")
-    parent = path.parent
-    existing = parent
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
-    if not existing.is_dir():
-        raise UsageError(f"{option}: cannot create {text!r}: {str(existing)!r} is not a folder")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise UsageError(f"{option}: cannot write {text!r}: folder {str(existing)!r} is not "
-                         "writable")
+    check_creatable(option, text, path.parent)
     if path.exists() and not os.access(path, os.W_OK):
         raise UsageError(f"{option}: cannot overwrite {text!r} (not writable)")
     return path

@@ -32,14 +32,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
-from auv_gym.cli import UsageError, positive_int, print_json, times_list
+from auv_gym.cli import UsageError, output_folder, positive_int, print_json, times_list
 
 DEFAULT_RUNS = 10
 DEFAULT_MC_PATHS = 4000
@@ -133,28 +131,6 @@ def _names(option: str, values: list[str], known: tuple[str, ...],
     return out
 
 
-def _out_dir(text: str | None) -> Path | None:
-    """Validate (and create) the ``--out`` folder before any work is done."""
-    if text is None:
-        return None
-    path = Path(text)
-    if path.exists() and not path.is_dir():
-        raise UsageError(f"--out: {text!r} exists and is not a folder")
-    existing = path
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
-    if not existing.is_dir():
-        raise UsageError(f"--out: cannot create {text!r}: {str(existing)!r} is not a folder")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise UsageError(f"--out: cannot write to {text!r}: {str(existing)!r} is not "
-                         "writable")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise UsageError(f"--out: cannot create {text!r}: {err.strerror or err}") from None
-    return path
-
-
 def _command(args: argparse.Namespace) -> str:
     """The command line that reproduces this run (options that differ from the defaults)."""
     parts = ["auv-gym", "bench", "estimators"]
@@ -232,7 +208,7 @@ def run(args: argparse.Namespace) -> int:
     if args.clock not in CLOCKS:
         raise UsageError(f"--clock: expected wall or cpu, got {args.clock!r}")
     members = _int("--enkf-members", args.enkf_members, 10)
-    out_dir = _out_dir(args.out)
+    out_dir = output_folder("--out", args.out)
 
     scenarios = []
     for name in scen_names:

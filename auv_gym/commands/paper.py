@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -31,7 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auv_gym.cli import UsageError, positive_float, positive_int
+    from auv_gym.cli import UsageError, output_folder, positive_float, positive_int
     from auv_gym.paper import reproduce, tables_markdown, write_all
 
     n_paths = positive_int("--paths", args.paths, minimum=2)
@@ -39,9 +38,7 @@ def run(args: argparse.Namespace) -> int:
     if dt > 1.0:
         raise UsageError(f"--dt: must be <= 1 s for a meaningful SDE step, got {dt}")
     seed = positive_int("--seed", args.seed, minimum=0)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: {out} exists and is not a folder")
+    out = output_folder("--out", args.out)
     rep = reproduce(n_paths=n_paths, dt=dt, scheme=args.scheme, seed=seed,
                     progress=args.progress or sys.stderr.isatty())
     files = write_all(rep, out)

@@ -15,7 +15,7 @@ import argparse
 import shlex
 from typing import Any
 
-from auv_gym.cli import UsageError, positive_int
+from auv_gym.cli import UsageError, output_folder, positive_int
 
 
 def add_parser(subparsers: Any) -> None:
@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
     eval_episodes = (None if args.eval_episodes is None
                      else positive_int("--eval-episodes", args.eval_episodes))
     threads = positive_int("--threads", args.threads)
+    output_folder("--out", args.out)  # before any training: fail fast on a bad folder
     try:
         from baselines.train import load_hyperparams, train
     except ImportError as e:  # stable-baselines3 / torch missing
