@@ -9,7 +9,7 @@ from scipy import stats
 
 from auv_gym.envs.config import StabilizeConfig
 from auv_gym.envs.kernel import advance, advance_streams, advance_streams_parallel
-from auv_gym.envs.rng import FI, KI, WI, ZIGGURAT_R, fill_rows, seed_streams
+from auv_gym.envs.rng import ZIGGURAT_R, fill_rows, seed_streams
 
 
 @pytest.fixture(scope="module")
@@ -17,7 +17,7 @@ def sample():
     """2,000,000 normals from 40 streams."""
     st = seed_streams(np.random.default_rng(2026), 40)
     out = np.empty((40, 50_000))
-    fill_rows(st, out, KI, WI, FI)
+    fill_rows(st, out)
     return out
 
 
@@ -56,9 +56,9 @@ def test_seeding_and_stream_continuation():
     assert a.dtype == np.uint64 and np.all(a.any(axis=1))
     assert not np.array_equal(a, seed_streams(np.random.default_rng(6), 6))
     one = np.empty((6, 20))
-    fill_rows(a, one, KI, WI, FI)
+    fill_rows(a, one)
     two = np.empty((6, 2, 10))
-    fill_rows(b, two, KI, WI, FI)
+    fill_rows(b, two)
     np.testing.assert_array_equal(one, two.reshape(6, 20))  # same stream, same order
     np.testing.assert_array_equal(a, b)  # states advanced alike
 
@@ -82,12 +82,12 @@ def test_stream_kernel_equals_z_kernel_and_parallel_equals_serial(kw):
         if streams is None:
             fn(*args)
         else:
-            fn(*args, streams, KI, WI, FI)
+            fn(*args, streams)
         return x, pose, d, dm, traj
 
     s = seed_streams(rng, n)
     z = np.empty((n, cfg.substeps, k))
-    fill_rows(s.copy(), z, KI, WI, FI)
+    fill_rows(s.copy(), z)
     ref = run(advance, None, z)
     s1, s2 = s.copy(), s.copy()
     ser = run(advance_streams, s1, np.empty_like(z))

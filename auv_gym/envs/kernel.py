@@ -243,16 +243,16 @@ def advance(
 @njit(cache=True, fastmath=FASTMATH)
 def advance_streams(
     x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
-    ou_a, ou_b, has_dist, dist_mean, traj, record, streams, ki, wi, fi,
+    ou_a, ou_b, has_dist, dist_mean, traj, record, streams,
 ):  # pragma: no cover - compiled
     """:func:`advance`, each row first filling its z[i] from its own random stream.
 
     Used by the vector env: ``streams`` (N, 4) uint64 are the per-row xoshiro256** states
-    of :mod:`auv_gym.envs.rng` (updated), ``ki, wi, fi`` its ziggurat tables. Row i's
+    of :mod:`auv_gym.envs.rng` (updated). Row i's
     result depends only on row i's inputs and stream.
     """
     for i in range(x.shape[0]):
-        fill_row(streams, i, z[i], ki, wi, fi)
+        fill_row(streams, i, z[i])
         _advance_row(i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel,
                      scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record)
 
@@ -260,7 +260,7 @@ def advance_streams(
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
 def advance_streams_parallel(
     x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
-    ou_a, ou_b, has_dist, dist_mean, traj, record, streams, ki, wi, fi,
+    ou_a, ou_b, has_dist, dist_mean, traj, record, streams,
 ):  # pragma: no cover - compiled
     """:func:`advance_streams` with rows in parallel threads (numba ``prange``).
 
@@ -269,6 +269,6 @@ def advance_streams_parallel(
     more than it saves.
     """
     for i in prange(x.shape[0]):
-        fill_row(streams, i, z[i], ki, wi, fi)
+        fill_row(streams, i, z[i])
         _advance_row(i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel,
                      scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record)

@@ -31,7 +31,7 @@ from auv_gym.dynamics import STATE_DIM, Array
 from auv_gym.envs.config import StabilizeConfig, parse_x0
 from auv_gym.envs.kernel import advance_streams, advance_streams_parallel
 from auv_gym.envs.kinematics import IDENTITY_QUATERNION
-from auv_gym.envs.rng import FI, KI, WI, fill_rows, seed_streams
+from auv_gym.envs.rng import fill_rows, seed_streams
 from auv_gym.envs.sensing import HeldSensors
 from auv_gym.envs.stabilize import (
     DEFAULT_RERUN_DIR,
@@ -325,10 +325,10 @@ class AUVStabilizeVectorEnv(VectorEnv):
             self._x, self._pose, self._dist, self._tau, self._z, cfg.h, cfg.substeps,
             self._inv_scale, self._c, self._g_add, self._g_rel, self._scheme, self._has_noise,
             self._ou_a, self._ou_b, self._has_dist, self._dist_mean, self._traj,
-            self._sensor_mode, self._streams, KI, WI, FI,
+            self._sensor_mode, self._streams,
         )
         if self._sensor_mode:
-            fill_rows(self._streams, self._z_sensor, KI, WI, FI)
+            fill_rows(self._streams, self._z_sensor)
             self._sensors.update(self._steps, self._traj, self._z_sensor)
         self._steps += 1
         reward = np.empty(self.num_envs)
