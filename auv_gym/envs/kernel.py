@@ -14,7 +14,10 @@ Random numbers: :func:`advance` (the single env) takes every standard normal of 
 control step in ``z``, drawn by the caller in one ``self.np_random.standard_normal``
 call; :func:`advance_streams` (the vector
 env) fills each row's ``z[i]`` from that row's xoshiro256** stream (:mod:`auv_gym.envs.rng`)
-just before advancing it. Both run the same per-row code, :func:`_advance_row`.
+just before advancing it. Both advance the rows in blocks of :data:`BLOCK` rows, the
+loops over a block's rows innermost (:func:`_advance_block`, which the compiler runs in SIMD
+lanes), and the rows after the last full block with the per-row code :func:`_advance_row`;
+the two are the same arithmetic (they differ at most by FMA contraction, round-off).
 
 Within a substep the quaternion exponential uses its Taylor series when the half-angle is
 below 0.05 rad (truncation below 1e-15 relative, no sin/cos/sqrt) and ``math.sin/cos``
@@ -212,6 +215,197 @@ def _advance_row(
     pose[i, 3], pose[i, 4], pose[i, 5], pose[i, 6] = qw, qx, qy, qz
 
 
+#: Rows per block of the batched kernels (:func:`advance`, :func:`advance_streams`): the
+#: rows of a block are advanced together, the inner loops running over the rows (lanes) of
+#: structure-of-arrays buffers, so the compiler issues independent rows side by side (SIMD
+#: lanes) instead of one latency-bound row at a time. Rows after the last full block take
+#: the per-row code :func:`_advance_row`. The result of a row depends only on its inputs
+#: and on whether it falls in a full block (round-off: contraction into FMAs may differ).
+BLOCK = 16
+
+# rows of the (_NVAR, BLOCK) lane buffer of _advance_block
+_X, _Q, _P, _R, _U, _G, _W, _DW, _K, _PHI2, _D, _DM = (0, 6, 10, 13, 16, 22, 28, 31, 32, 33,
+                                                       34, 40)
+_NVAR = 46
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _advance_block(
+    i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
+    ou_a, ou_b, has_dist, dist_mean, traj, record, buf,
+):  # pragma: no cover - compiled
+    """:func:`_advance_row` for the BLOCK rows i0, ..., i0 + BLOCK - 1 together, in place.
+
+    The same arithmetic per row, with the loops over the rows innermost: ``zb`` (n_sub, k,
+    BLOCK) holds the block's normals lane-last (``zb[s, j, l] = z[i0 + l, s, j]``);
+    ``buf`` (_NVAR, BLOCK) is scratch. The quaternion exponential's rare large-angle
+    branch (sin/cos) is applied after the vectorizable series, lane by lane.
+    """
+    sqrt_h = math.sqrt(h)
+    inv_sqrt3 = 1.0 / math.sqrt(3.0)
+    sra = scheme == SCHEME_SRA
+    col_eta = 0
+    if has_noise:
+        col_eta = 12 if sra else 6
+    c0, c1, c2 = c[0], c[1], c[2]
+    half_h = 0.5 * h
+    h_third = h / 3.0
+    h_two_thirds = 2.0 * h / 3.0
+    h_34 = 0.75 * h
+    inv_n_sub = 1.0 / n_sub
+    series_max2 = 0.05 * 0.05
+    for l in range(BLOCK):
+        i = i0 + l
+        for j in range(6):
+            u = tau_cmd[i, j] * inv_scale[j]
+            buf[_U + j, l] = u
+            buf[_G + j, l] = (g_add[j] + g_rel[j] * abs(u)) * sqrt_h
+            buf[_X + j, l] = x[i, j]
+            buf[_D + j, l] = dist[i, j]
+            buf[_DM + j, l] = 0.0
+            if record:
+                traj[i, 0, j] = x[i, j]
+        for j in range(3):
+            buf[_P + j, l] = pose[i, j]
+        for j in range(4):
+            buf[_Q + j, l] = pose[i, 3 + j]
+        x1, x2, x3 = x[i, 0], x[i, 1], x[i, 2]
+        qw, qx, qy, qz = pose[i, 3], pose[i, 4], pose[i, 5], pose[i, 6]
+        t0 = 2.0 * (qy * x3 - qz * x2)
+        t1 = 2.0 * (qz * x1 - qx * x3)
+        t2 = 2.0 * (qx * x2 - qy * x1)
+        buf[_R, l] = x1 + qw * t0 + (qy * t2 - qz * t1)
+        buf[_R + 1, l] = x2 + qw * t1 + (qz * t0 - qx * t2)
+        buf[_R + 2, l] = x3 + qw * t2 + (qx * t1 - qy * t0)
+    for s in range(n_sub):
+        for l in range(BLOCK):
+            u0, u1, u2 = buf[_U, l], buf[_U + 1, l], buf[_U + 2, l]
+            u3, u4, u5 = buf[_U + 3, l], buf[_U + 4, l], buf[_U + 5, l]
+            if has_dist:
+                d0, d1, d2 = buf[_D, l], buf[_D + 1, l], buf[_D + 2, l]
+                d3, d4, d5 = buf[_D + 3, l], buf[_D + 4, l], buf[_D + 5, l]
+                buf[_DM, l] += d0 * inv_n_sub
+                buf[_DM + 1, l] += d1 * inv_n_sub
+                buf[_DM + 2, l] += d2 * inv_n_sub
+                buf[_DM + 3, l] += d3 * inv_n_sub
+                buf[_DM + 4, l] += d4 * inv_n_sub
+                buf[_DM + 5, l] += d5 * inv_n_sub
+                e0 = u0 + d0 * inv_scale[0]
+                e1 = u1 + d1 * inv_scale[1]
+                e2 = u2 + d2 * inv_scale[2]
+                e3 = u3 + d3 * inv_scale[3]
+                e4 = u4 + d4 * inv_scale[4]
+                e5 = u5 + d5 * inv_scale[5]
+            else:
+                e0, e1, e2, e3, e4, e5 = u0, u1, u2, u3, u4, u5
+            x1, x2, x3 = buf[_X, l], buf[_X + 1, l], buf[_X + 2, l]
+            x4, x5, x6 = buf[_X + 3, l], buf[_X + 4, l], buf[_X + 5, l]
+            a1 = e0 + x2 * x6 - x3 * x5
+            a2 = e1 + x3 * x4 - x1 * x6
+            a3 = e2 + x1 * x5 - x2 * x4
+            a4 = e3 + c0 * x5 * x6
+            a5 = e4 + c1 * x4 * x6
+            a6 = e5 + c2 * x4 * x5
+            if has_noise:
+                g0, g1, g2 = buf[_G, l], buf[_G + 1, l], buf[_G + 2, l]
+                g3, g4, g5 = buf[_G + 3, l], buf[_G + 4, l], buf[_G + 5, l]
+                w0, w1, w2 = g0 * zb[s, 0, l], g1 * zb[s, 1, l], g2 * zb[s, 2, l]
+                w3, w4, w5 = g3 * zb[s, 3, l], g4 * zb[s, 4, l], g5 * zb[s, 5, l]
+            else:
+                g0 = g1 = g2 = g3 = g4 = g5 = 0.0
+                w0 = w1 = w2 = w3 = w4 = w5 = 0.0
+            if sra:
+                y1, y2, y3 = x1 + h_34 * a1, x2 + h_34 * a2, x3 + h_34 * a3
+                y4, y5, y6 = x4 + h_34 * a4, x5 + h_34 * a5, x6 + h_34 * a6
+                if has_noise:
+                    y1 += 0.75 * (w0 + g0 * zb[s, 6, l] * inv_sqrt3)
+                    y2 += 0.75 * (w1 + g1 * zb[s, 7, l] * inv_sqrt3)
+                    y3 += 0.75 * (w2 + g2 * zb[s, 8, l] * inv_sqrt3)
+                    y4 += 0.75 * (w3 + g3 * zb[s, 9, l] * inv_sqrt3)
+                    y5 += 0.75 * (w4 + g4 * zb[s, 10, l] * inv_sqrt3)
+                    y6 += 0.75 * (w5 + g5 * zb[s, 11, l] * inv_sqrt3)
+                b1 = e0 + y2 * y6 - y3 * y5
+                b2 = e1 + y3 * y4 - y1 * y6
+                b3 = e2 + y1 * y5 - y2 * y4
+                b4 = e3 + c0 * y5 * y6
+                b5 = e4 + c1 * y4 * y6
+                b6 = e5 + c2 * y4 * y5
+                n1 = x1 + (h_third * a1 + h_two_thirds * b1) + w0
+                n2 = x2 + (h_third * a2 + h_two_thirds * b2) + w1
+                n3 = x3 + (h_third * a3 + h_two_thirds * b3) + w2
+                n4 = x4 + (h_third * a4 + h_two_thirds * b4) + w3
+                n5 = x5 + (h_third * a5 + h_two_thirds * b5) + w4
+                n6 = x6 + (h_third * a6 + h_two_thirds * b6) + w5
+            else:
+                n1, n2, n3 = x1 + a1 * h + w0, x2 + a2 * h + w1, x3 + a3 * h + w2
+                n4, n5, n6 = x4 + a4 * h + w3, x5 + a5 * h + w4, x6 + a6 * h + w5
+            wx, wy, wz = 0.5 * (x4 + n4), 0.5 * (x5 + n5), 0.5 * (x6 + n6)
+            buf[_X, l], buf[_X + 1, l], buf[_X + 2, l] = n1, n2, n3
+            buf[_X + 3, l], buf[_X + 4, l], buf[_X + 5, l] = n4, n5, n6
+            buf[_W, l], buf[_W + 1, l], buf[_W + 2, l] = wx, wy, wz
+            phi2 = half_h * half_h * (wx * wx + wy * wy + wz * wz)
+            buf[_PHI2, l] = phi2
+            buf[_DW, l] = 1.0 - phi2 * (0.5 - phi2 * (1.0 / 24.0 - phi2 * (1.0 / 720.0)))
+            buf[_K, l] = half_h * (1.0 - phi2 * (1.0 / 6.0 - phi2 * (1.0 / 120.0
+                                                                     - phi2 * (1.0 / 5040.0))))
+            if has_dist:
+                for j in range(6):
+                    buf[_D + j, l] = (ou_a[j] * buf[_D + j, l]
+                                      + ou_b[j] * zb[s, col_eta + j, l])
+        for l in range(BLOCK):
+            phi2 = buf[_PHI2, l]
+            if not phi2 < series_max2:
+                phi = math.sqrt(phi2)
+                buf[_DW, l] = math.cos(phi)
+                buf[_K, l] = half_h * math.sin(phi) / phi
+        for l in range(BLOCK):
+            dw, k = buf[_DW, l], buf[_K, l]
+            ex, ey, ez = k * buf[_W, l], k * buf[_W + 1, l], k * buf[_W + 2, l]
+            qw, qx, qy, qz = buf[_Q, l], buf[_Q + 1, l], buf[_Q + 2, l], buf[_Q + 3, l]
+            nw = qw * dw - qx * ex - qy * ey - qz * ez
+            nx = qw * ex + qx * dw + qy * ez - qz * ey
+            ny = qw * ey - qx * ez + qy * dw + qz * ex
+            nz = qw * ez + qx * ey - qy * ex + qz * dw
+            qn = 0.5 * (3.0 - (nw * nw + nx * nx + ny * ny + nz * nz))
+            qw, qx, qy, qz = nw * qn, nx * qn, ny * qn, nz * qn
+            buf[_Q, l], buf[_Q + 1, l], buf[_Q + 2, l], buf[_Q + 3, l] = qw, qx, qy, qz
+            x1, x2, x3 = buf[_X, l], buf[_X + 1, l], buf[_X + 2, l]
+            t0 = 2.0 * (qy * x3 - qz * x2)
+            t1 = 2.0 * (qz * x1 - qx * x3)
+            t2 = 2.0 * (qx * x2 - qy * x1)
+            m0 = x1 + qw * t0 + (qy * t2 - qz * t1)
+            m1 = x2 + qw * t1 + (qz * t0 - qx * t2)
+            m2 = x3 + qw * t2 + (qx * t1 - qy * t0)
+            buf[_P, l] += half_h * (buf[_R, l] + m0)
+            buf[_P + 1, l] += half_h * (buf[_R + 1, l] + m1)
+            buf[_P + 2, l] += half_h * (buf[_R + 2, l] + m2)
+            buf[_R, l], buf[_R + 1, l], buf[_R + 2, l] = m0, m1, m2
+        if record:
+            for l in range(BLOCK):
+                for j in range(6):
+                    traj[i0 + l, s + 1, j] = buf[_X + j, l]
+    for l in range(BLOCK):
+        i = i0 + l
+        for j in range(6):
+            x[i, j] = buf[_X + j, l]
+            dist_mean[i, j] = buf[_DM + j, l]
+            if has_dist:
+                dist[i, j] = buf[_D + j, l]
+        for j in range(3):
+            pose[i, j] = buf[_P + j, l]
+        for j in range(4):
+            pose[i, 3 + j] = buf[_Q + j, l]
+
+
+
+@njit(cache=True, inline="always")
+def _transpose_block(z, i0, zb):  # pragma: no cover - compiled
+    """zb[s, j, l] = z[i0 + l, s, j] for the BLOCK rows from i0."""
+    for l in range(BLOCK):
+        for s in range(zb.shape[0]):
+            for j in range(zb.shape[1]):
+                zb[s, j, l] = z[i0 + l, s, j]
+
 @njit(cache=True, fastmath=FASTMATH)
 def advance(
     x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
@@ -235,7 +429,16 @@ def advance(
         dist_mean: (N, 6) output, the disturbance averaged over the substeps.
         traj: (N, n_sub + 1, 6) output of the states at the substep boundaries, if record.
     """
-    for i in range(x.shape[0]):
+    n = x.shape[0]
+    nb = n // BLOCK
+    zb = np.empty((n_sub, z.shape[2], BLOCK))
+    buf = np.empty((_NVAR, BLOCK))
+    for b in range(nb):
+        i0 = b * BLOCK
+        _transpose_block(z, i0, zb)
+        _advance_block(i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel,
+                       scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record, buf)
+    for i in range(nb * BLOCK, n):
         _advance_row(i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel,
                      scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record)
 
@@ -251,7 +454,18 @@ def advance_streams(
     of :mod:`auv_gym.envs.rng` (updated). Row i's
     result depends only on row i's inputs and stream.
     """
-    for i in range(x.shape[0]):
+    n = x.shape[0]
+    nb = n // BLOCK
+    zb = np.empty((n_sub, z.shape[2], BLOCK))
+    buf = np.empty((_NVAR, BLOCK))
+    for b in range(nb):
+        i0 = b * BLOCK
+        for i in range(i0, i0 + BLOCK):
+            fill_row(streams, i, z[i])
+        _transpose_block(z, i0, zb)
+        _advance_block(i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel,
+                       scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record, buf)
+    for i in range(nb * BLOCK, n):
         fill_row(streams, i, z[i])
         _advance_row(i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel,
                      scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record)
@@ -268,7 +482,18 @@ def advance_streams_parallel(
     that are otherwise idle: under contention the thread pool's synchronization costs
     more than it saves.
     """
-    for i in prange(x.shape[0]):
+    n = x.shape[0]
+    nb = n // BLOCK
+    for b in prange(nb):
+        i0 = b * BLOCK
+        zb = np.empty((n_sub, z.shape[2], BLOCK))
+        buf = np.empty((_NVAR, BLOCK))
+        for i in range(i0, i0 + BLOCK):
+            fill_row(streams, i, z[i])
+        _transpose_block(z, i0, zb)
+        _advance_block(i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel,
+                       scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record, buf)
+    for i in range(nb * BLOCK, n):
         fill_row(streams, i, z[i])
         _advance_row(i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel,
                      scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record)
