@@ -1,16 +1,19 @@
-"""The blocked rows of the env kernel (``kernel.BLOCK`` rows advanced lane by lane) against
-the same rows advanced one at a time by the per-row code (a batch of one row never forms
-a block), in every configuration: EM/SRA, noise on/off, OU disturbance, trajectory
-recording, and angular rates large enough for the quaternion's sin/cos branch."""
+"""The blocked rows of the env kernel (``kernel.BLOCK`` rows advanced lane by lane)
+against the same rows advanced one at a time by the per-row code (a batch of one row never
+forms a block): bit for bit (strict IEEE, same operation order), in every configuration:
+EM/SRA, noise on/off, OU disturbance, trajectory recording, and angular rates large enough
+for the quaternion's sin/cos branch; and the lane-wise fill of the random streams against
+the generator's own draw loop."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from auv_gym._kernels import draw_normals
 from auv_gym.envs.config import StabilizeConfig
-from auv_gym.envs.kernel import BLOCK, advance
-from auv_gym.envs.rng import fill_rows, seed_streams
+from auv_gym.envs.kernel import BLOCK, advance, advance_streams
+from auv_gym.envs.rng import ZIGGURAT_R, fill_block, fill_rows, seed_streams
 
 CONFIGS = [
     {},
@@ -54,4 +57,38 @@ def test_block_rows_equal_single_rows(kw, record):
                    record)
         for b, o in zip(batch, one):
             if record or b.shape[0] == n:
-                np.testing.assert_allclose(b[i], o[0], rtol=1e-12, atol=1e-12)
+                np.testing.assert_array_equal(b[i], o[0])
+
+
+def test_fill_block_is_the_generators_stream_lane_last():
+    """The lane-wise fill gives each stream the variates of the generator's own draw loop
+    (``_kernels.draw_normals``), in order, its rare ziggurat branch (wedges and the tail
+    beyond ZIGGURAT_R) included."""
+    rng = np.random.default_rng(11)
+    s = seed_streams(rng, BLOCK + 2)
+    zb = np.empty((500, 20, BLOCK))
+    s_blk = s.copy()
+    fill_block(s_blk, 2, zb, np.empty((4, BLOCK), np.uint64), np.empty(BLOCK, np.uint64))
+    for l in range(BLOCK):
+        st = s[2 + l].copy()
+        np.testing.assert_array_equal(zb[:, :, l].ravel(), draw_normals(st, 500 * 20))
+        np.testing.assert_array_equal(s_blk[2 + l], st)
+    np.testing.assert_array_equal(s_blk[:2], s[:2])  # other streams untouched
+    assert np.sum(np.abs(zb) > ZIGGURAT_R) > 0
+
+
+def test_stream_kernel_writes_each_rows_normals():
+    cfg = StabilizeConfig.from_kwargs()
+    n = BLOCK + 5
+    rng = np.random.default_rng(3)
+    s = seed_streams(rng, n)
+    shape = (cfg.substeps, cfg.normals_per_substep)
+    ref = np.stack([draw_normals(s[i].copy(), shape[0] * shape[1]).reshape(shape)
+                    for i in range(n)])
+    z = np.empty_like(ref)
+    x, pose = np.zeros((n, 6)), np.tile([0, 0, 0, 1.0, 0, 0, 0], (n, 1))
+    advance_streams(x, pose, np.zeros((n, 6)), np.zeros((n, 6)), z, cfg.h, cfg.substeps,
+                    cfg.array("inv_scale"), cfg.array("c"), cfg.array("g_add"),
+                    cfg.array("g_rel"), cfg.scheme_id, cfg.has_noise, cfg.array("ou_a"),
+                    cfg.array("ou_b"), False, np.zeros((n, 6)), np.zeros((1, 1, 6)), False, s)
+    np.testing.assert_array_equal(z, ref)

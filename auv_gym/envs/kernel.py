@@ -17,7 +17,7 @@ env) fills each row's ``z[i]`` from that row's xoshiro256** stream (:mod:`auv_gy
 just before advancing it. Both advance the rows in blocks of :data:`BLOCK` rows, the
 loops over a block's rows innermost (:func:`_advance_block`, which the compiler runs in SIMD
 lanes), and the rows after the last full block with the per-row code :func:`_advance_row`;
-the two are the same arithmetic (they differ at most by FMA contraction, round-off).
+the two are the same arithmetic in the same order and give the same bits.
 
 Within a substep the quaternion exponential uses its Taylor series when the half-angle is
 below 0.05 rad (truncation below 1e-15 relative, no sin/cos/sqrt) and ``math.sin/cos``
@@ -38,12 +38,12 @@ import numpy as np
 from numba import njit, prange
 
 from auv_gym.dynamics import Array, VehicleParams
-from auv_gym.envs.rng import fill_row
+from auv_gym.envs.rng import fill_block, fill_row
 
-#: LLVM fast-math flags of the kernel: reassociation, FMA contraction, reciprocals and
-#: signed zeros, but no assumption that values are finite (a NaN must propagate so the
-#: env can detect it).
-FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
+# The kernels are compiled without fast-math: strict IEEE arithmetic in the written order
+# makes a row's result the same bit for bit whether it is advanced alone, in a block's SIMD
+# lanes or in a parallel thread (with contraction into FMAs or reassociation that choice
+# would depend on how each context is vectorized), and lets a NaN propagate.
 
 SCHEME_EM = 0
 SCHEME_SRA = 1
@@ -67,7 +67,7 @@ def normals_per_substep(has_noise: bool, scheme: int, has_disturbance: bool) -> 
     return k
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always")
 def _advance_row(
     i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
     ou_a, ou_b, has_dist, dist_mean, traj, record,
@@ -220,7 +220,7 @@ def _advance_row(
 #: structure-of-arrays buffers, so the compiler issues independent rows side by side (SIMD
 #: lanes) instead of one latency-bound row at a time. Rows after the last full block take
 #: the per-row code :func:`_advance_row`. The result of a row depends only on its inputs
-#: and on whether it falls in a full block (round-off: contraction into FMAs may differ).
+#: (not on whether it falls in a full block: the arithmetic is the same, bit for bit).
 BLOCK = 16
 
 # rows of the (_NVAR, BLOCK) lane buffer of _advance_block
@@ -229,7 +229,7 @@ _X, _Q, _P, _R, _U, _G, _W, _DW, _K, _PHI2, _D, _DM = (0, 6, 10, 13, 16, 22, 28,
 _NVAR = 46
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always")
 def _advance_block(
     i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
     ou_a, ou_b, has_dist, dist_mean, traj, record, buf,
@@ -406,7 +406,16 @@ def _transpose_block(z, i0, zb):  # pragma: no cover - compiled
             for j in range(zb.shape[1]):
                 zb[s, j, l] = z[i0 + l, s, j]
 
-@njit(cache=True, fastmath=FASTMATH)
+
+@njit(cache=True, inline="always")
+def _untranspose_block(zb, i0, z):  # pragma: no cover - compiled
+    """z[i0 + l, s, j] = zb[s, j, l] for the BLOCK rows from i0."""
+    for l in range(BLOCK):
+        for s in range(zb.shape[0]):
+            for j in range(zb.shape[1]):
+                z[i0 + l, s, j] = zb[s, j, l]
+
+@njit(cache=True)
 def advance(
     x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
     ou_a, ou_b, has_dist, dist_mean, traj, record,
@@ -443,7 +452,7 @@ def advance(
                      scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True)
 def advance_streams(
     x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
     ou_a, ou_b, has_dist, dist_mean, traj, record, streams,
@@ -458,11 +467,12 @@ def advance_streams(
     nb = n // BLOCK
     zb = np.empty((n_sub, z.shape[2], BLOCK))
     buf = np.empty((_NVAR, BLOCK))
+    st = np.empty((4, BLOCK), dtype=np.uint64)
+    raw = np.empty(BLOCK, dtype=np.uint64)
     for b in range(nb):
         i0 = b * BLOCK
-        for i in range(i0, i0 + BLOCK):
-            fill_row(streams, i, z[i])
-        _transpose_block(z, i0, zb)
+        fill_block(streams, i0, zb, st, raw)
+        _untranspose_block(zb, i0, z)
         _advance_block(i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel,
                        scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record, buf)
     for i in range(nb * BLOCK, n):
@@ -471,7 +481,7 @@ def advance_streams(
                      scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record)
 
 
-@njit(cache=True, fastmath=FASTMATH, parallel=True)
+@njit(cache=True, parallel=True)
 def advance_streams_parallel(
     x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
     ou_a, ou_b, has_dist, dist_mean, traj, record, streams,
@@ -488,9 +498,10 @@ def advance_streams_parallel(
         i0 = b * BLOCK
         zb = np.empty((n_sub, z.shape[2], BLOCK))
         buf = np.empty((_NVAR, BLOCK))
-        for i in range(i0, i0 + BLOCK):
-            fill_row(streams, i, z[i])
-        _transpose_block(z, i0, zb)
+        st = np.empty((4, BLOCK), dtype=np.uint64)
+        raw = np.empty(BLOCK, dtype=np.uint64)
+        fill_block(streams, i0, zb, st, raw)
+        _untranspose_block(zb, i0, z)
         _advance_block(i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel,
                        scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record, buf)
     for i in range(nb * BLOCK, n):

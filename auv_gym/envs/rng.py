@@ -20,7 +20,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from auv_gym._kernels import ZIG_R, _normal
+from auv_gym._kernels import (
+    _MASK52,
+    _U1,
+    _U8,
+    _U255,
+    ZIG_KI,
+    ZIG_R,
+    ZIG_WI,
+    _next,
+    _normal,
+    _normal_slow,
+)
 
 #: Right edge of the ziggurat's base layer (beyond it the tail algorithm draws).
 ZIGGURAT_R = ZIG_R
@@ -50,3 +61,52 @@ def fill_rows(state, out):  # pragma: no cover - compiled
     """Fill out[i] (out is (N, M) or (N, A, B)) with standard normals from stream i."""
     for i in range(out.shape[0]):
         fill_row(state, i, out[i].reshape(-1, out[i].shape[-1]))
+
+
+@njit(cache=True, inline="always")
+def fill_block(state, i0, zb, st, raw):  # pragma: no cover - compiled
+    """Fill zb (A, B, L) with normals of streams i0, ..., i0 + L - 1: ``zb[a, b, l]`` gets
+    stream i0 + l's normals in the order of :func:`fill_row` into a (A, B) array.
+
+    The same variates as :func:`fill_row` row by row (the same :func:`_normal`, split): for
+    each (a, b), the ziggurat's fast path runs over the L streams in one loop without a
+    call (the compiler runs the streams in SIMD lanes), then the few streams that missed
+    the fast path (about 0.7% each) finish with the ziggurat's rare branch. ``st`` (4, L)
+    and ``raw`` (L,) uint64 are scratch; state (N, 4) is updated.
+    """
+    nl = zb.shape[2]
+    ki, wi = ZIG_KI, ZIG_WI
+    for l in range(nl):
+        for q in range(4):
+            st[q, l] = state[i0 + l, q]
+    for a in range(zb.shape[0]):
+        for b in range(zb.shape[1]):
+            slow = False
+            for l in range(nl):
+                r, s0, s1, s2, s3 = _next(st[0, l], st[1, l], st[2, l], st[3, l])
+                st[0, l], st[1, l], st[2, l], st[3, l] = s0, s1, s2, s3
+                raw[l] = r
+                idx = np.intp(r & _U255)
+                r = r >> _U8
+                rabs = (r >> _U1) & _MASK52
+                x = np.float64(np.int64(rabs)) * wi[idx]
+                if (r & _U1) != 0:
+                    x = -x
+                zb[a, b, l] = x
+                slow |= rabs >= ki[idx]
+            if slow:
+                for l in range(nl):
+                    r = raw[l]
+                    idx = np.intp(r & _U255)
+                    r = r >> _U8
+                    rabs = (r >> _U1) & _MASK52
+                    if rabs >= ki[idx]:
+                        x = np.float64(np.int64(rabs)) * wi[idx]
+                        if (r & _U1) != 0:
+                            x = -x
+                        zb[a, b, l], s0, s1, s2, s3 = _normal_slow(
+                            idx, rabs, x, st[0, l], st[1, l], st[2, l], st[3, l])
+                        st[0, l], st[1, l], st[2, l], st[3, l] = s0, s1, s2, s3
+    for l in range(nl):
+        for q in range(4):
+            state[i0 + l, q] = st[q, l]
