@@ -83,6 +83,36 @@ def _task_outputs(x, a, weights, action_weight, max_speed2, max_rate2, reward,
     return finite
 
 
+@njit(cache=True)
+def _clipped_f32(v, low, high):  # pragma: no cover - compiled
+    """``np.clip(v.astype(np.float32), low, high)`` for v (N, M) and float32 bounds (M,)
+    (a new array; a NaN stays NaN, as with np.clip), in one pass."""
+    out = np.empty(v.shape, dtype=np.float32)
+    for i in range(v.shape[0]):
+        for j in range(v.shape[1]):
+            w = np.float32(v[i, j])
+            if w < low[j]:
+                w = low[j]
+            elif w > high[j]:
+                w = high[j]
+            out[i, j] = w
+    return out
+
+
+@njit(cache=True)
+def _split_pose(pose):  # pragma: no cover - compiled
+    """(pose[:, :3].copy(), pose[:, 3:].copy()) of pose (N, 7), in one pass."""
+    n = pose.shape[0]
+    pos = np.empty((n, 3))
+    quat = np.empty((n, 4))
+    for i in range(n):
+        for j in range(3):
+            pos[i, j] = pose[i, j]
+        for j in range(4):
+            quat[i, j] = pose[i, 3 + j]
+    return pos, quat
+
+
 class AUVStabilizeVectorEnv(VectorEnv):
     """N rows of ``AUVStabilize-v0`` stepped as one batch, with Gymnasium 1.x autoreset.
 
@@ -355,20 +385,20 @@ class AUVStabilizeVectorEnv(VectorEnv):
     def _obs(self) -> np.ndarray:
         if self._sensor_mode:
             s = self._sensors
-            obs = np.concatenate([s.readings, s.fresh], axis=1).astype(np.float32)
-        else:
-            obs = self._x.astype(np.float32)
-        return np.clip(obs, self._obs_low, self._obs_high, out=obs)
+            return _clipped_f32(np.concatenate([s.readings, s.fresh], axis=1),
+                                self._obs_low, self._obs_high)
+        return _clipped_f32(self._x, self._obs_low, self._obs_high)
 
     def _info(self) -> dict[str, Any]:
         cfg = self.config
         n = self.num_envs
+        pos, quat = _split_pose(self._pose)
         info: dict[str, Any] = {
             "state": self._x.copy(),
             "time": self._steps * cfg.control_dt,
             "tau": self._tau.copy(),
-            "position_ned": self._pose[:, :3].copy(),
-            "quaternion": self._pose[:, 3:].copy(),
+            "position_ned": pos,
+            "quaternion": quat,
             "lost_control": self._lost.copy(),
         }
         if cfg.has_disturbance:
