@@ -77,18 +77,25 @@ def test_fill_block_is_the_generators_stream_lane_last():
     assert np.sum(np.abs(zb) > ZIGGURAT_R) > 0
 
 
-def test_stream_kernel_writes_each_rows_normals():
-    cfg = StabilizeConfig.from_kwargs()
+def test_stream_kernel_equals_z_kernel_fed_the_generators_draws():
+    """advance_streams (blocks filled lane-wise, then a tail) gives the bits of advance
+    with z[i] = row i's stream as the generator's own draw loop produces it."""
+    cfg = StabilizeConfig.from_kwargs(disturbance={"std": 1.0})
     n = BLOCK + 5
     rng = np.random.default_rng(3)
     s = seed_streams(rng, n)
     shape = (cfg.substeps, cfg.normals_per_substep)
-    ref = np.stack([draw_normals(s[i].copy(), shape[0] * shape[1]).reshape(shape)
-                    for i in range(n)])
-    z = np.empty_like(ref)
-    x, pose = np.zeros((n, 6)), np.tile([0, 0, 0, 1.0, 0, 0, 0], (n, 1))
-    advance_streams(x, pose, np.zeros((n, 6)), np.zeros((n, 6)), z, cfg.h, cfg.substeps,
+    z = np.stack([draw_normals(s[i].copy(), shape[0] * shape[1]).reshape(shape)
+                  for i in range(n)])
+    x0, tau = rng.uniform(-1, 1, (n, 6)), rng.uniform(-20, 20, (n, 6))
+    pose0 = np.tile([0, 0, 0, 1.0, 0, 0, 0], (n, 1))
+    d0 = rng.standard_normal((n, 6))
+    ref = _run(cfg, x0, pose0, tau, d0, z, True)
+    x, pose, d = x0.copy(), pose0.copy(), d0.copy()
+    dm, traj = np.zeros((n, 6)), np.zeros((n, cfg.substeps + 1, 6))
+    advance_streams(x, pose, d, tau, np.empty_like(z), cfg.h, cfg.substeps,
                     cfg.array("inv_scale"), cfg.array("c"), cfg.array("g_add"),
                     cfg.array("g_rel"), cfg.scheme_id, cfg.has_noise, cfg.array("ou_a"),
-                    cfg.array("ou_b"), False, np.zeros((n, 6)), np.zeros((1, 1, 6)), False, s)
-    np.testing.assert_array_equal(z, ref)
+                    cfg.array("ou_b"), True, dm, traj, True, s)
+    for a, b in zip((x, pose, d, dm, traj), ref):
+        np.testing.assert_array_equal(a, b)

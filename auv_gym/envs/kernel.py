@@ -12,12 +12,13 @@ against those references.
 
 Random numbers: :func:`advance` (the single env) takes every standard normal of the
 control step in ``z``, drawn by the caller in one ``self.np_random.standard_normal``
-call; :func:`advance_streams` (the vector
-env) fills each row's ``z[i]`` from that row's xoshiro256** stream (:mod:`auv_gym.envs.rng`)
-just before advancing it. Both advance the rows in blocks of :data:`BLOCK` rows, the
-loops over a block's rows innermost (:func:`_advance_block`, which the compiler runs in SIMD
-lanes), and the rows after the last full block with the per-row code :func:`_advance_row`;
-the two are the same arithmetic in the same order and give the same bits.
+call; :func:`advance_streams` (the vector env) draws each row's normals from that row's
+xoshiro256** stream (:mod:`auv_gym.envs.rng`) just before advancing it. Both advance the
+rows in blocks of :data:`BLOCK` rows, the loops over a block's rows innermost
+(:func:`_advance_block`, which the compiler runs in SIMD lanes; the streams of a block are
+drawn lane-wise too, :func:`~auv_gym.envs.rng.fill_block`), and the rows after the last full
+block with the per-row code :func:`_advance_row`; the two are the same arithmetic in the
+same order and give the same bits.
 
 Within a substep the quaternion exponential uses its Taylor series when the half-angle is
 below 0.05 rad (truncation below 1e-15 relative, no sin/cos/sqrt) and ``math.sin/cos``
@@ -406,10 +407,6 @@ def _transpose_block(z, i0, zb):  # pragma: no cover - compiled
             for j in range(zb.shape[1]):
                 zb[s, j, l] = z[i0 + l, s, j]
 
-
-@njit(cache=True, inline="always")
-def _untranspose_block(zb, i0, z):  # pragma: no cover - compiled
-    """z[i0 + l, s, j] = zb[s, j, l] for the BLOCK rows from i0."""
     for l in range(BLOCK):
         for s in range(zb.shape[0]):
             for j in range(zb.shape[1]):
@@ -457,11 +454,15 @@ def advance_streams(
     x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
     ou_a, ou_b, has_dist, dist_mean, traj, record, streams,
 ):  # pragma: no cover - compiled
-    """:func:`advance`, each row first filling its z[i] from its own random stream.
+    """:func:`advance`, each row first drawing its normals from its own random stream.
 
     Used by the vector env: ``streams`` (N, 4) uint64 are the per-row xoshiro256** states
-    of :mod:`auv_gym.envs.rng` (updated). Row i's
-    result depends only on row i's inputs and stream.
+    of :mod:`auv_gym.envs.rng` (updated). Row i's result depends only on row i's inputs
+    and stream, and equals :func:`advance`'s with ``z[i]`` filled from that stream
+    (:func:`~auv_gym.envs.rng.fill_row`). Here ``z`` is scratch: the rows after the last
+    full block draw into ``z[i]``; a full block draws into a small lane-last buffer
+    (:func:`~auv_gym.envs.rng.fill_block`) that stays in cache, and its normals are not
+    kept (writing them back to ``z`` cost ~15% of a step at 1,024 rows).
     """
     n = x.shape[0]
     nb = n // BLOCK
@@ -472,7 +473,6 @@ def advance_streams(
     for b in range(nb):
         i0 = b * BLOCK
         fill_block(streams, i0, zb, st, raw)
-        _untranspose_block(zb, i0, z)
         _advance_block(i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel,
                        scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record, buf)
     for i in range(nb * BLOCK, n):
@@ -501,7 +501,6 @@ def advance_streams_parallel(
         st = np.empty((4, BLOCK), dtype=np.uint64)
         raw = np.empty(BLOCK, dtype=np.uint64)
         fill_block(streams, i0, zb, st, raw)
-        _untranspose_block(zb, i0, z)
         _advance_block(i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel,
                        scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record, buf)
     for i in range(nb * BLOCK, n):
