@@ -81,6 +81,20 @@ class BenchmarkResult:
         }
 
 
+def prepare_truth(sc: Scenario, estimators: Sequence[str], n_runs: int, seed: int,
+                  truth: TruthSet | None) -> TruthSet:
+    """Check the estimator names and return the truth runs to score them on: ``truth`` if
+    given (it must belong to ``sc``), else ``n_runs`` fresh runs drawn with ``seed``."""
+    unknown = [e for e in estimators if e not in ESTIMATORS]
+    if unknown:
+        raise ValueError(f"unknown estimator(s) {unknown}; known: {', '.join(ESTIMATORS)}")
+    if truth is None:
+        return simulate_truth(sc, n_runs, seed=seed)
+    if truth.scenario != sc:
+        raise ValueError("truth was drawn for another scenario")
+    return truth
+
+
 def benchmark(sc: Scenario, estimators: Sequence[str] = ESTIMATORS, n_runs: int = 20,
               seed: int | None = 0, options: dict[str, dict[str, Any]] | None = None,
               sensors: SensorSuite | None = None, truth: TruthSet | None = None,
@@ -98,13 +112,7 @@ def benchmark(sc: Scenario, estimators: Sequence[str] = ESTIMATORS, n_runs: int 
         truth: reuse already drawn truth runs of ``sc``.
         t_min: score RMSE/NEES from this time on (see :func:`evaluate`).
     """
-    unknown = [e for e in estimators if e not in ESTIMATORS]
-    if unknown:
-        raise ValueError(f"unknown estimator(s) {unknown}; known: {', '.join(ESTIMATORS)}")
-    if truth is None:
-        truth = simulate_truth(sc, n_runs, seed=seed)
-    elif truth.scenario != sc:
-        raise ValueError("truth was drawn for another scenario")
+    truth = prepare_truth(sc, estimators, n_runs, seed, truth)
     opts = options or {}
     out: dict[str, EstimatorMetrics] = {}
     for name in estimators:

@@ -39,6 +39,7 @@ from auv_gym.estimators.bench import (
     BenchmarkResult,
     make_estimator,
     predictor_check,
+    prepare_truth,
 )
 from auv_gym.estimators.metrics import (
     EstimatorMetrics,
@@ -48,7 +49,7 @@ from auv_gym.estimators.metrics import (
     nees,
 )
 from auv_gym.estimators.runner import EstimatorRuns, run_estimator, run_open_loop
-from auv_gym.estimators.truth import Scenario, TruthSet, scenario, simulate_truth
+from auv_gym.estimators.truth import Scenario, TruthSet, scenario
 from auv_gym.sensors import SensorSuite
 
 #: Scenario names of the benchmark, in report order.
@@ -183,15 +184,9 @@ def run_scenario(sc: Scenario, estimators: Sequence[str] = ESTIMATORS, n_runs: i
         The :class:`ScenarioReport` (its ``result`` is what
         :func:`~auv_gym.estimators.bench.benchmark` returns for the same truth).
     """
-    unknown = [e for e in estimators if e not in ESTIMATORS]
-    if unknown:
-        raise ValueError(f"unknown estimator(s) {unknown}; known: {', '.join(ESTIMATORS)}")
     if not estimators:
         raise ValueError("estimators must name at least one estimator")
-    if truth is None:
-        truth = simulate_truth(sc, n_runs, seed=seed)
-    elif truth.scenario != sc:
-        raise ValueError("truth was drawn for another scenario")
+    truth = prepare_truth(sc, estimators, n_runs, seed, truth)
     opts = options or {}
     metrics: dict[str, EstimatorMetrics] = {}
     rmse_t: dict[str, Array] = {}
