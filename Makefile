@@ -12,6 +12,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[rl,dev]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[clients]'
 	touch $(STAMP)
 
 install: $(STAMP)
