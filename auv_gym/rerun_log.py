@@ -28,8 +28,10 @@ Design:
       mc/<v|omega>/<s>/{mean,lower,upper}          Monte Carlo mean ± kσ
       mc/paths/<v|omega>/<s>/<i>                   a few Monte Carlo sample paths
       estimate/<name>/<v|omega>/<s>/{mean,lower,upper}   an estimator's mean ± kσ
-      nees/<name>/{value,lower,upper}              (A)NEES and its chi-square bounds
-      nis/<name>/{value,lower,upper}               (A)NIS (points at update times) and bounds
+      nees/<name>/value                            (A)NEES of an estimator
+      nees/bounds/{lower,upper}                    its chi-square bounds, logged once
+      nis/<name>/value                             (A)NIS (points at update times)
+      nis/bounds/{lower,upper}                     its bounds, logged once
       train/<curve>                  Scalars: learning curves (e.g. return vs timestep)
 
 * **Whole episodes are sent as columns** (``send_columns``): one call per entity, never one
@@ -62,6 +64,7 @@ import sys
 import tempfile
 import uuid
 import warnings
+import weakref
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -69,6 +72,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from auv_gym import rerun_style as style_
 from auv_gym.dynamics import INPUT_NAMES, INPUT_UNITS, STATE_NAMES, STATE_UNITS
 
 if TYPE_CHECKING:
@@ -123,10 +127,17 @@ BAND_PARTS = ("mean", "lower", "upper")
 #: 1.6 m by 0.32 m, about the displacement of the paper's 123.8 kg vehicle).
 BODY_HALF_SIZES = (0.8, 0.16, 0.16)
 
-_STATE_COLORS = ((230, 75, 60), (60, 170, 80), (60, 110, 230),
-                 (240, 150, 40), (150, 90, 200), (40, 180, 190))
 _PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
             (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
+
+
+def _component_color(name: str, j: int) -> tuple[int, ...]:
+    """A series' colour: the quantity's (``X``, ``vx``, ``vx_reading``, ``vx_fresh``: one
+    colour per quantity, :func:`auv_gym.rerun_style.quantity_color`), else the palette's."""
+    base = name.removesuffix("_reading").removesuffix("_fresh")
+    if base in STATE_NAMES or base in INPUT_NAMES:
+        return style_.quantity_color(base)
+    return _PALETTE[j % len(_PALETTE)]
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
 
@@ -190,6 +201,57 @@ def _stream(rec: Recording | rr.RecordingStream) -> rr.RecordingStream:
 # ---------------------------------------------------------------------------------------
 BlueprintKind = Literal["episode", "simulation", "estimation", "training"]
 
+#: Where the legends sit (top right: the runs here start at their largest excursions on
+#: the left more often than not); the state panels of a grid show one legend, in the first.
+LEGEND_CORNER = "RightTop"
+#: Camera of the 3-D view at the start, relative to the vehicle it tracks (NED, m): behind
+#: (south-west of) and above it, far enough that the 1.6 m hull fills about a fifth of the view.
+EYE_POSITION = (-6.0, -6.0, -4.0)
+
+
+def whole_run_axis() -> Any:
+    """``TimeAxis`` showing the whole run: both ends of the view range unbounded, not linked
+    to other views (Rerun's default follows the time cursor with a window of ~30 s)."""
+    rrb = _rrb()
+    from rerun.encodings import TimeRange, TimeRangeBoundary
+
+    return rrb.TimeAxis(view_range=TimeRange(start=TimeRangeBoundary.infinite(),
+                                             end=TimeRangeBoundary.infinite()),
+                        link="Independent")
+
+
+def time_series_view(name: str, *, origin: str = "/", contents: Any = None,
+                     legend: bool = True, overrides: Mapping[str, Any] | None = None) -> Any:
+    """The project's ``TimeSeriesView``: the whole run on the x axis (:func:`whole_run_axis`),
+    the legend in :data:`LEGEND_CORNER` (or hidden), optional per-entity style overrides."""
+    rrb = _rrb()
+    kw: dict[str, Any] = {"origin": origin, "name": name, "axis_x": whole_run_axis(),
+                          "plot_legend": rrb.PlotLegend(corner=LEGEND_CORNER, visible=legend)}
+    if contents is not None:
+        kw["contents"] = contents
+    if overrides:
+        kw["overrides"] = dict(overrides)
+    return rrb.TimeSeriesView(**kw)
+
+
+def _obs_groups(names: Sequence[str]) -> list[tuple[str, list[str]]]:
+    """Observation names grouped by unit: ``(title, names)``, linear before angular."""
+    groups: dict[str, list[str]] = {}
+    for nm in names:
+        base = nm.removesuffix("_reading")
+        if nm.endswith("_fresh"):
+            title = "Observation: sensor freshness [0/1]"
+        elif base in STATE_NAMES:
+            unit = STATE_UNITS[STATE_NAMES.index(base)]
+            kind = "linear velocity" if unit == "m/s" else "angular velocity"
+            title = f"Observation: {kind} [{unit}]"
+        else:
+            title = "Observation"
+        groups.setdefault(title, []).append(nm)
+    order = ["linear", "angular", "freshness"]
+    return sorted(groups.items(), key=lambda kv: next(
+        (k for k, w in enumerate(order) if w in kv[0]), len(order)))
+
 
 def default_blueprint(
     kind: BlueprintKind = "episode",
@@ -197,62 +259,100 @@ def default_blueprint(
     estimators: Sequence[str] = (),
     prefix: str = "",
     with_3d: bool | None = None,
+    action_names: Sequence[str] | None = None,
+    obs_names: Sequence[str] | None = None,
 ) -> rrb.Blueprint:
     """The layout shipped with every recording, so that it reads well from the first second.
 
+    Every plot shows the whole run (:func:`whole_run_axis`), with its legend in a corner; in
+    the state grids only the first panel has one (the others use the same colours). Colours
+    follow :mod:`auv_gym.rerun_style`: one per quantity in the episode panels, one per source
+    (estimator, predictor, Monte Carlo) in the comparison panels, the truth (``state/…``)
+    black there.
+
     Args:
         kind: ``"episode"`` (the 3-D vehicle beside linear and angular velocity, actions and
-            applied forces, reward), ``"simulation"`` (one panel per state: predictor and Monte
-            Carlo mean ± kσ, sample paths, the logged state), ``"estimation"`` (one panel per
-            state: truth and each estimator's mean ± kσ; NEES and NIS with their bounds) or
-            ``"training"`` (learning curves under ``train/``).
+            applied forces, observations grouped by unit, reward), ``"simulation"`` (one
+            panel per state: predictor and Monte Carlo mean ± kσ, sample paths, the logged
+            state), ``"estimation"`` (one panel per state: truth and each estimator's mean ±
+            kσ; NEES and NIS with their bounds) or ``"training"`` (curves under ``train/``).
         estimators: Names logged with :func:`log_estimate`; with ``kind="episode"`` or
             ``"simulation"`` they add an "Estimation" tab.
         prefix: Entity prefix the data was logged under (see :func:`log_episode`).
         with_3d: Add the 3-D vehicle view (default: only for ``"episode"``).
+        action_names: Names of the action components (default: the env's ``X … N``, shown
+            as a force and a moment panel like the applied forces).
+        obs_names: Names of the observation components (default: the env's state
+            observation ``vx … r``), grouped into one panel per unit.
 
     Returns:
         A ``rerun.blueprint.Blueprint``.
     """
+    rr = _rr()
     rrb = _rrb()
     kinds = ("episode", "simulation", "estimation", "training")
     if kind not in kinds:
         raise ValueError(f"kind: expected one of {kinds}, got {kind!r}")
     estimators = [_check_name("estimators", e) for e in estimators]
+    actions = list(INPUT_NAMES if action_names is None else action_names)
+    observations = list(STATE_NAMES if obs_names is None else obs_names)
+    for nm in (*actions, *observations):
+        _check_name("action_names/obs_names", nm)
     p = lambda path: _join(prefix, path)  # noqa: E731
 
     def vehicle() -> Any:
         return rrb.Spatial3DView(
             origin=p(WORLD), name="Vehicle (NED)",
-            eye_controls=rrb.EyeControls3D(tracking_entity="/" + p(AUV)))
+            eye_controls=rrb.EyeControls3D(kind="Orbital", position=EYE_POSITION,
+                                           look_target=(0.0, 0.0, 0.0),
+                                           tracking_entity="/" + p(AUV)))
 
     def state_panels(extra: Sequence[str]) -> Any:
         views = []
         for i, (name, unit) in enumerate(zip(STATE_NAMES, STATE_UNITS)):
             sub = state_entity(i, "")[1:]
-            contents = [p(state_entity(i))] + [p(f"{root}/{sub}/**") for root in extra]
-            views.append(rrb.TimeSeriesView(origin="/", contents=contents,
-                                            name=f"{name} [{unit}]"))
+            truth = p(state_entity(i))
+            contents = [truth] + [p(f"{root}/{sub}/**") for root in extra]
+            black = rr.SeriesLines.from_fields(colors=[style_.TRUTH_COLOR], widths=[2.0])
+            views.append(time_series_view(f"{name} [{unit}]", contents=contents,
+                                          legend=i == 0, overrides={"/" + truth: black}))
         return rrb.Grid(*views, grid_columns=3)
 
     def estimation() -> Any:
         roots = [estimate_root(e) for e in estimators]
         return rrb.Vertical(
             state_panels(roots),
-            rrb.Horizontal(rrb.TimeSeriesView(origin=p(NEES), name="NEES"),
-                           rrb.TimeSeriesView(origin=p(NIS), name="NIS")),
+            rrb.Horizontal(time_series_view("NEES", origin=p(NEES)),
+                           time_series_view("NIS", origin=p(NIS))),
             row_shares=[3, 1], name="Estimation")
+
+    def by_names(root: str, names: Sequence[str], title: str) -> Any:
+        return time_series_view(title, origin=p(root),
+                                contents=[f"$origin/{nm}" for nm in names])
+
+    def action_panel() -> Any:
+        if actions == list(INPUT_NAMES):  # forces and moments apart, like the applied ones
+            return rrb.Vertical(by_names(ACTION, INPUT_NAMES[:3], "Action: force X Y Z [-1, 1]"),
+                                by_names(ACTION, INPUT_NAMES[3:], "Action: moment K M N "
+                                                                  "[-1, 1]"),
+                                name="Action")
+        return time_series_view("Action", origin=p(ACTION))
+
+    def observation_panel() -> Any:
+        views = [by_names(OBS, names, title) for title, names in _obs_groups(observations)]
+        return views[0] if len(views) == 1 else rrb.Vertical(*views, name="Observation")
 
     if kind == "episode":
         series = rrb.Vertical(
-            rrb.TimeSeriesView(origin=p(f"{STATE}/v"), name="Linear velocity [m/s]"),
-            rrb.TimeSeriesView(origin=p(f"{STATE}/omega"), name="Angular velocity [rad/s]"),
-            rrb.Tabs(rrb.TimeSeriesView(origin=p(ACTION), name="Action"),
-                     rrb.TimeSeriesView(origin=p(f"{TAU}/force"), name="Force [N]"),
-                     rrb.TimeSeriesView(origin=p(f"{TAU}/moment"), name="Moment [N·m]"),
-                     rrb.TimeSeriesView(origin=p(OBS), name="Observation"),
+            time_series_view("Linear velocity [m/s]", origin=p(f"{STATE}/v")),
+            time_series_view("Angular velocity [rad/s]", origin=p(f"{STATE}/omega")),
+            rrb.Tabs(action_panel(),
+                     time_series_view("Force [N]", origin=p(f"{TAU}/force")),
+                     time_series_view("Moment [N·m]", origin=p(f"{TAU}/moment")),
+                     observation_panel(),
                      active_tab=0),
-            rrb.TimeSeriesView(origin=p(REWARD), name="Reward"),
+            time_series_view("Reward", origin=p(REWARD)),
+            row_shares=[1, 1, 1.3, 0.8],
         )
         main: Any = (rrb.Horizontal(vehicle(), series, column_shares=[1, 1], name="Episode")
                      if with_3d is not False else series)
@@ -268,7 +368,7 @@ def default_blueprint(
             main = rrb.Horizontal(vehicle(), main, column_shares=[1, 2])
         timeline = TIMELINE_TIME
     else:
-        main = rrb.TimeSeriesView(origin=p(TRAIN), name="Learning curves")
+        main = time_series_view("Learning curves", origin=p(TRAIN))
         if with_3d:
             main = rrb.Horizontal(vehicle(), main)
         timeline = TIMELINE_STEP
@@ -423,13 +523,17 @@ def _indexes(times: Array | None, steps: npt.NDArray[np.int64] | None) -> list[A
 
 
 def _series_style(stream: Any, entity: str, name: str, color: Sequence[int] | None,
-                  width: float | None = None, points: bool = False) -> None:
+                  width: float | None = None, points: bool = False,
+                  marker: str | None = None, marker_size: float = 3.0) -> None:
     rr = _rr()
     kw: dict[str, Any] = {"names": name}
     if color is not None:
         kw["colors"] = [tuple(color)]
     if points:
-        stream.log(entity, rr.SeriesPoints(**kw, marker_sizes=2.0), static=True, strict=True)
+        if marker is not None:
+            kw["markers"] = marker
+        stream.log(entity, rr.SeriesPoints(**kw, marker_sizes=marker_size), static=True,
+                   strict=True)
     else:
         if width is not None:
             kw["widths"] = width
@@ -524,7 +628,7 @@ def log_states(
     for i, name in enumerate(STATE_NAMES):
         ent = _join(prefix, state_entity(i, root))
         if style:
-            _series_style(stream, ent, f"{label}{name}", _STATE_COLORS[i])
+            _series_style(stream, ent, f"{label}{name}", style_.quantity_color(i))
         _send_scalar(stream, ent, idx, x[:, i])
 
 
@@ -628,7 +732,7 @@ def log_episode(
         for j, nm in enumerate(names):
             ent = _join(prefix, f"{OBS}/{_check_name('obs_names', nm)}")
             if style:
-                _series_style(stream, ent, nm, _PALETTE[j % len(_PALETTE)])
+                _series_style(stream, ent, nm, _component_color(nm, j))
             _send_scalar(stream, ent, idx, o[p0:, j])
     transitions = {"actions": actions, "tau": tau, "rewards": rewards}
     for name, a in transitions.items():
@@ -648,7 +752,7 @@ def log_episode(
         for j, nm in enumerate(names):
             ent = _join(prefix, f"{ACTION}/{_check_name('action_names', nm)}")
             if style:
-                _series_style(stream, ent, nm, _PALETTE[j % len(_PALETTE)])
+                _series_style(stream, ent, nm, _component_color(nm, j))
             if send_transitions:
                 _send_scalar(stream, ent, idx_from, a[q0:, j])
     if tau is not None and n >= 2:
@@ -656,7 +760,7 @@ def log_episode(
         for j, nm in enumerate(INPUT_NAMES):
             ent = _join(prefix, tau_entity(j))
             if style:
-                _series_style(stream, ent, f"{nm} [{INPUT_UNITS[j]}]", _STATE_COLORS[j])
+                _series_style(stream, ent, f"{nm} [{INPUT_UNITS[j]}]", style_.quantity_color(j))
             if send_transitions:
                 _send_scalar(stream, ent, idx_from, f[q0:, j])
     if rewards is not None and n >= 2:
@@ -720,18 +824,34 @@ def _sigma(name: str, cov: npt.ArrayLike, n: int) -> Array:
 
 
 def _log_bands(stream: Any, root: str, idx: list[Any], mean: Array, sd: Array, k: float,
-               label: str, prefix: str) -> None:
+               label: str, prefix: str, color: Sequence[int], points: bool) -> None:
+    """Mean ± kσ of each state in one colour (the source's); all three carry one legend name.
+
+    ``points``: markers (mean ●, bounds ▼ ▲) instead of lines, for a few times (Monte Carlo
+    moments at the requested output times, which lines would join into straight segments).
+    """
+    name = f"{label} (mean ±{k:g}σ)"
     for i in range(len(STATE_NAMES)):
         base = _join(prefix, state_entity(i, root))
-        color = _STATE_COLORS[i]
-        parts = {"mean": (mean[:, i], f"{label} mean", 2.0),
-                 "lower": (mean[:, i] - k * sd[:, i], f"{label} −{k:g}σ", 1.0),
-                 "upper": (mean[:, i] + k * sd[:, i], f"{label} +{k:g}σ", 1.0)}
-        for part, (vals, nm, width) in parts.items():
+        parts = {"mean": (mean[:, i], 2.0, "circle"),
+                 "lower": (mean[:, i] - k * sd[:, i], 1.0, "down"),
+                 "upper": (mean[:, i] + k * sd[:, i], 1.0, "up")}
+        for part, (vals, width, marker) in parts.items():
             ent = f"{base}/{part}"
-            c = color if part == "mean" else (*color, 140)
-            _series_style(stream, ent, nm, c, width)
+            c = color if part == "mean" else style_.with_alpha(color, style_.BAND_ALPHA)
+            _series_style(stream, ent, name, c, width, points=points, marker=marker,
+                          marker_size=4.0 if part == "mean" else 3.5)
             _send_scalar(stream, ent, idx, vals)
+
+
+def _source_name(root: str) -> str:
+    """The source a root logs: ``predict`` → ``predictor``, ``estimate/<name>`` → name."""
+    last = root.strip("/").rsplit("/", 1)[-1]
+    return "predictor" if last == PREDICT else last
+
+
+#: Up to this many times, :func:`log_moments` draws points instead of lines by default.
+FEW_TIMES = 20
 
 
 def log_moments(
@@ -745,6 +865,8 @@ def log_moments(
     label: str | None = None,
     steps: npt.ArrayLike | None = None,
     prefix: str = "",
+    color: Sequence[int] | None = None,
+    points: bool | None = None,
 ) -> None:
     """Log mean ± kσ per state: ``<root>/<v|omega>/<s>/{mean,lower,upper}``.
 
@@ -757,7 +879,12 @@ def log_moments(
         cov: (T, 6, 6) covariances (or (T, 6) variances).
         root: ``"predict"``, ``"mc"`` or another root of the entity tree.
         k: Band half-width in standard deviations.
-        label: Prefix of the series names in the legend (default: ``root``).
+        label: Name of the series in the legend (default: ``root``).
+        color: RGB(A) colour of the mean (the bounds get it translucent); default the
+            source's, :func:`auv_gym.rerun_style.estimator_color` of ``predictor``,
+            ``mc`` or the estimator's name.
+        points: Draw markers instead of lines; default: when there are at most
+            :data:`FEW_TIMES` times (e.g. Monte Carlo moments at a few output times).
     """
     stream = _stream(rec)
     t = _as_1d("times", times)
@@ -766,8 +893,10 @@ def log_moments(
     if not (np.isfinite(k) and k > 0):
         raise ValueError(f"k: must be > 0, got {k}")
     _, s = _times_steps(t.shape[0], t, steps, 0)
+    c = style_.estimator_color(_source_name(root)) if color is None else tuple(color)
+    pts = t.shape[0] <= FEW_TIMES if points is None else bool(points)
     _log_bands(stream, root, _indexes(t, s), m, sd, float(k),
-               root if label is None else label, prefix)
+               root if label is None else label, prefix, c, pts)
 
 
 def log_sample_paths(
@@ -781,6 +910,9 @@ def log_sample_paths(
     prefix: str = "",
 ) -> int:
     """Log the first ``max_paths`` sample paths (P, T, 6) as ``<root>/<v|omega>/<s>/<i>``.
+
+    Drawn thin and grey (:data:`auv_gym.rerun_style.PATH_COLOR`), all under one legend
+    name, ``sample paths``.
 
     Returns:
         The number of paths logged.
@@ -798,27 +930,47 @@ def log_sample_paths(
     _, s = _times_steps(t.shape[0], t, steps, 0)
     idx = _indexes(t, s)
     for j in range(p.shape[0]):
-        for i, name in enumerate(STATE_NAMES):
+        for i in range(len(STATE_NAMES)):
             ent = _join(prefix, f"{state_entity(i, root)}/{j}")
-            _series_style(stream, ent, f"path {j} {name}", (*_STATE_COLORS[i], 90), 0.75)
+            _series_style(stream, ent, "sample paths", style_.PATH_COLOR, style_.PATH_WIDTH)
             _send_scalar(stream, ent, idx, p[j, :, i])
     return int(p.shape[0])
 
 
-def _log_with_bounds(stream: Any, base: str, name: str, times: Array, values: Array,
-                     bounds: tuple[float, float] | None, points: bool, color: Sequence[int],
-                     ) -> None:
+#: Per stream, the bounds already logged: ``{entity root: (lower, upper)}``.
+_BOUNDS_LOGGED: weakref.WeakKeyDictionary[Any, dict[str, tuple[float, float]]] = \
+    weakref.WeakKeyDictionary()
+#: Name under ``nees/`` and ``nis/`` of the bounds shared by every estimator.
+BOUNDS = "bounds"
+
+
+def _log_with_bounds(stream: Any, root: str, name: str, label: str, times: Array,
+                     values: Array, bounds: tuple[float, float] | None, points: bool,
+                     color: Sequence[int]) -> None:
+    """``<root>/<name>/value`` in the estimator's colour, and the bounds **once** per
+    recording at ``<root>/bounds/{lower,upper}`` (grey); an estimator whose bounds differ
+    from those logged gets its own, ``<root>/<name>/{lower,upper}``."""
     _, s = _times_steps(times.shape[0], times, None, 0)
     idx = _indexes(times, s)
-    _series_style(stream, f"{base}/value", name, color, 1.5, points=points)
+    base = f"{root}/{name}"
+    _series_style(stream, f"{base}/value", label, color, 1.5, points=points)
     _send_scalar(stream, f"{base}/value", idx, values)
-    if bounds is not None:
-        lo, hi = (float(b) for b in bounds)
-        if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
-            raise ValueError(f"bounds: expected finite (lower, upper), got {bounds}")
-        for part, val in (("lower", lo), ("upper", hi)):
-            _series_style(stream, f"{base}/{part}", f"{name} 95% {part}", (120, 120, 120), 1.0)
-            _send_scalar(stream, f"{base}/{part}", idx, np.full(times.shape[0], val))
+    if bounds is None:
+        return
+    lo, hi = (float(b) for b in bounds)
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+        raise ValueError(f"bounds: expected finite (lower, upper), got {bounds}")
+    logged = _BOUNDS_LOGGED.setdefault(stream, {})
+    if root not in logged:
+        logged[root] = (lo, hi)
+        target, legend = f"{root}/{BOUNDS}", "95% bounds"
+    elif logged[root] == (lo, hi):
+        return
+    else:
+        target, legend = base, f"{label} 95% bounds"
+    for part, val in (("lower", lo), ("upper", hi)):
+        _series_style(stream, f"{target}/{part}", legend, style_.BOUNDS_COLOR, 1.0)
+        _send_scalar(stream, f"{target}/{part}", idx, np.full(times.shape[0], val))
 
 
 def log_estimate(
@@ -839,12 +991,15 @@ def log_estimate(
     """Log an estimator's mean ± kσ per state, and optionally its NEES and NIS (SPEC §6).
 
     Entities: ``estimate/<name>/<v|omega>/<s>/{mean,lower,upper}``,
-    ``nees/<name>/{value,lower,upper}``, ``nis/<name>/{value,lower,upper}`` (NIS as points,
-    at the update times). Log the truth with :func:`log_states` (``state/…``) so the
-    estimation panels show it beside every estimator.
+    ``nees/<name>/value``, ``nis/<name>/value`` (NIS as points, at the update times), all
+    in the estimator's colour (:func:`auv_gym.rerun_style.estimator_color`); the bounds once
+    per recording, ``nees/bounds/{lower,upper}`` and ``nis/bounds/{lower,upper}`` (an
+    estimator with other bounds than the first gets its own ``nees/<name>/{lower,upper}``).
+    Log the truth with :func:`log_states` (``state/…``) so the estimation panels show it
+    (black) beside every estimator.
 
     Args:
-        name: Estimator name (letters, digits, ``_-.``), e.g. ``"ekf"``, ``"ukf"``.
+        name: Estimator name (letters, digits, ``_-.``; not ``bounds``), e.g. ``"ekf"``.
         times: (T,) seconds.
         mean: (T, 6) estimated state.
         cov: (T, 6, 6) estimated covariance (or (T, 6) variances).
@@ -857,14 +1012,17 @@ def log_estimate(
     """
     stream = _stream(rec)
     root = estimate_root(name)
-    log_moments(stream, times, mean, cov, root=root, k=k, label=name, prefix=prefix)
+    if name == BOUNDS:
+        raise ValueError(f"name: {BOUNDS!r} is reserved (the shared NEES/NIS bounds)")
+    color = style_.estimator_color(name)
+    log_moments(stream, times, mean, cov, root=root, k=k, label=name, prefix=prefix,
+                color=color, points=False)
     t = _as_1d("times", times)
-    color = _PALETTE[sum(map(ord, name)) % len(_PALETTE)]
     if nees is not None:
         v = _as_1d("nees", nees)
         if v.shape != t.shape:
             raise ValueError(f"nees: expected {t.shape[0]} values, got {v.shape[0]}")
-        _log_with_bounds(stream, _join(prefix, f"{NEES}/{name}"), f"{name} NEES", t, v,
+        _log_with_bounds(stream, _join(prefix, NEES), name, f"{name} NEES", t, v,
                          nees_bounds, False, color)
     if nis is not None:
         if nis_times is None:
@@ -874,7 +1032,7 @@ def log_estimate(
         if v.shape != tn.shape:
             raise ValueError(f"nis: expected {tn.shape[0]} values (one per nis_times), "
                              f"got {v.shape[0]}")
-        _log_with_bounds(stream, _join(prefix, f"{NIS}/{name}"), f"{name} NIS", tn, v,
+        _log_with_bounds(stream, _join(prefix, NIS), name, f"{name} NIS", tn, v,
                          nis_bounds, True, color)
 
 
@@ -1056,12 +1214,25 @@ class EpisodeBuffer:
                     first_point=first_point, **kwargs)
 
 
+def _named_blueprint(blueprint: Any, log_kwargs: Mapping[str, Any]) -> Any:
+    """A blueprint kind built for the logged names (panels grouped by unit), else as is."""
+    if isinstance(blueprint, str):
+        return default_blueprint(blueprint, action_names=log_kwargs.get("action_names"),
+                                 obs_names=log_kwargs.get("obs_names"),
+                                 prefix=log_kwargs.get("prefix", ""))
+    return blueprint
+
+
 def write_episode(path: str | os.PathLike[str], buffer: EpisodeBuffer, *,
                   recording_name: str | None = None,
                   blueprint: rrb.Blueprint | BlueprintKind | None = "episode",
                   **kwargs: Any) -> Path:
-    """Write ``buffer`` to its own ``.rrd`` at ``path`` (atomically); returns the path."""
-    with Recording(path, recording_name=recording_name, blueprint=blueprint) as rec:
+    """Write ``buffer`` to its own ``.rrd`` at ``path`` (atomically); returns the path.
+
+    A blueprint kind is built with the ``action_names`` / ``obs_names`` of ``kwargs``.
+    """
+    with Recording(path, recording_name=recording_name,
+                   blueprint=_named_blueprint(blueprint, kwargs)) as rec:
         buffer.log(rec, **kwargs)
     return Path(path)
 
@@ -1149,7 +1320,7 @@ class EpisodeRecorder:
         if self._rec is None:
             k = self.episode_index
             self._rec = Recording(self._path(), recording_name=f"{self.name_prefix} {k}",
-                                  blueprint=self.blueprint)
+                                  blueprint=_named_blueprint(self.blueprint, self.log_kwargs))
         self.buffer.log(self._rec, first_point=self._sent_points, **self.log_kwargs)
         self._rec.flush()
         self._sent_points = self.buffer.n_points
@@ -1435,7 +1606,13 @@ class RecordingReader:
         return name[0] if isinstance(name, list) else name
 
     def views(self) -> list[dict[str, Any]]:
-        """The blueprint's views: ``{"kind", "name", "origin", "contents"}`` each."""
+        """The blueprint's views: ``{"kind", "name", "origin", "contents", "properties",
+        "overrides"}`` each.
+
+        ``properties`` maps ``"<Archetype>:<field>"`` (e.g. ``"TimeAxis:view_range"``,
+        ``"PlotLegend:corner"``, ``"EyeControls3D:position"``) to its value as logged;
+        ``overrides`` maps an entity path (no leading ``/``) to its overridden components.
+        """
         views: dict[str, dict[str, Any]] = {}
         for ch in self._blueprint_chunks:
             path = ch.entity_path.lstrip("/")
@@ -1444,7 +1621,8 @@ class RecordingReader:
             parts = path.split("/")
             rb = ch.to_record_batch()
             view = views.setdefault(parts[1], {"kind": None, "name": None, "origin": None,
-                                               "contents": []})
+                                               "contents": [], "properties": {},
+                                               "overrides": {}})
             cols = rb.schema.names
             if "ViewBlueprint:class_identifier" in cols:
                 view["kind"] = _rows(rb.column("ViewBlueprint:class_identifier"))[-1][0]
@@ -1454,6 +1632,16 @@ class RecordingReader:
                 view["origin"] = _rows(rb.column("ViewBlueprint:space_origin"))[-1][0]
             if len(parts) == 3 and parts[2] == "ViewContents" and "ViewContents:query" in cols:
                 view["contents"] = list(_rows(rb.column("ViewContents:query"))[-1])
+            elif len(parts) == 3:
+                for c in cols:
+                    if c.startswith(parts[2] + ":"):
+                        view["properties"][c] = _rows(rb.column(c))[-1]
+            elif len(parts) > 4 and parts[2:4] == ["ViewContents", "overrides"]:
+                ent = "/".join(parts[4:parts.index("visualizers")] if "visualizers" in parts
+                               else parts[4:])
+                for c in cols:
+                    if ":" in c and not c.startswith(("ActiveVisualizers", "Visualizer")):
+                        view["overrides"].setdefault(ent, {})[c] = _rows(rb.column(c))[-1]
         return list(views.values())
 
 

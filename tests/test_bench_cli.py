@@ -172,7 +172,7 @@ def test_recording_reads_back_as_run_0(small, truth_small):
         t, ne = r.scalars(f"nees/{name}/value", "sim_time")
         assert t.size == T
         np.testing.assert_allclose(ne, nees(run.x, run.P, truth.states[0]), rtol=1e-9)
-        _, lo = r.scalars(f"nees/{name}/lower", "sim_time")
+        _, lo = r.scalars("nees/bounds/lower", "sim_time")  # logged once
         np.testing.assert_allclose(lo, chi2_bounds(6, 1)[0])
         # NIS of both sensors (both 3-D) at their update instants.
         tn, _ = r.scalars(f"nis/{name}/value", "sim_time")

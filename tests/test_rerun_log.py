@@ -235,7 +235,9 @@ def test_moments_estimates_and_training_curves(tmp_path):
         assert f"mc/paths/{rl.state_entity(i, '')[1:]}/5" not in r.entity_paths()
         np.testing.assert_array_equal(read_scalars(r, rl.state_entity(i))[1], truth[:, i])
     np.testing.assert_array_equal(read_scalars(r, "nees/ekf/value")[1], nees)
-    np.testing.assert_array_equal(read_scalars(r, "nees/ekf/upper")[1], np.full(n, 8.5))
+    np.testing.assert_array_equal(read_scalars(r, "nees/bounds/upper")[1], np.full(n, 8.5))
+    assert not any(e.startswith(("nees/ekf/l", "nees/ukf/", "nis/ukf/u")) and "value" not in e
+                   for e in r.entity_paths())  # the shared bounds are logged once
     t, v = read_scalars(r, "nis/ukf/value", "sim_time")
     np.testing.assert_allclose(t, nis_t, atol=1e-9)
     np.testing.assert_array_equal(v, nis)

@@ -1,8 +1,19 @@
-"""``auv-gym view``: offline replay of recordings. No test ever launches a viewer."""
+"""``auv-gym view``: offline replay of recordings.
+
+No test opens a viewer window or a browser; one starts the real ``--web`` server (the
+bundled rerun binary) to check where it listens.
+"""
 
 from __future__ import annotations
 
+import os
 import shlex
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -65,15 +76,21 @@ def test_bad_port_exits_2(run_view, recording):
     assert rc == 2 and "--port" in err
 
 
-def test_without_display_prints_the_command_and_launches_nothing(run_view, recording,
-                                                                  monkeypatch):
+def test_without_display_says_where_to_look_launches_nothing_and_exits_1(run_view, recording,
+                                                                         monkeypatch):
     monkeypatch.setattr(view.sys, "platform", "linux")
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     rc, out, err, launched = run_view(recording)
-    assert rc == 0 and launched == []
-    assert "no display" in err and rl.RERUN_VERSION in err
+    assert rc == 1 and launched == []
+    assert err.count("\n") == 1 and "no display" in err and rl.RERUN_VERSION in err
+    # the address that opens the recording, not the bare page
+    assert "http://localhost:9090/?url=rerun+http://localhost:9876/proxy" in err
+    assert f"auv-gym view --web {recording.resolve()}" in err
     assert shlex.split(out.strip()) == ["rerun", str(recording.resolve())]
+    rc, _, err, _ = run_view("--port", "9100", "--grpc-port", "9200", recording)
+    assert rc == 1 and "?url=rerun+http://localhost:9200/proxy" in err
+    assert "auv-gym view --web --port 9100 --grpc-port 9200" in err
 
 
 def test_with_display_launches_the_bundled_viewer(run_view, recording, monkeypatch):
@@ -86,17 +103,101 @@ def test_with_display_launches_the_bundled_viewer(run_view, recording, monkeypat
     assert cmd[1:] == [str(recording.resolve())] * 2
 
 
-def test_print_only_and_web(run_view, recording, monkeypatch):
+def test_print_only(run_view, recording, monkeypatch):
     monkeypatch.setenv("DISPLAY", ":0")
     rc, out, _, launched = run_view("--print-only", recording)
     assert rc == 0 and launched == []
     assert shlex.split(out.strip())[1:] == [str(recording.resolve())]
+
+
+def test_web_serves_on_localhost_by_default_and_prints_the_address(run_view, recording,
+                                                                   monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    rc, _, _, launched = run_view("--web", "--port", "9123", recording)
+    rc, _, err, launched = run_view("--web", "--port", "9123", recording)
     assert rc == 0
-    assert launched[0][1:] == ["--web-viewer", "--web-viewer-port", "9123",
-                               str(recording.resolve())]
+    assert launched[0][1:] == ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", "9123",
+                               "--port", "9876", str(recording.resolve())]
+    assert "http://localhost:9123/?url=rerun+http://localhost:9876/proxy" in err
+
+
+@pytest.mark.parametrize("bind, shown", [("0.0.0.0", "localhost"), ("::", "localhost"),
+                                         ("192.168.1.7", "192.168.1.7"), ("::1", "localhost"),
+                                         ("fd00::5", "[fd00::5]")])
+def test_web_binds_elsewhere_when_asked(run_view, recording, bind, shown):
+    rc, _, err, launched = run_view("--web", "--bind", bind, "--grpc-port", "9001", recording)
+    assert rc == 0
+    cmd = launched[0]
+    assert cmd[cmd.index("--bind") + 1] == bind and cmd[cmd.index("--port") + 1] == "9001"
+    assert f"http://{shown}:9090/?url=rerun+http://{shown}:9001/proxy" in err
+
+
+@pytest.mark.parametrize("args, option", [
+    (("--bind", "example.org"), "--bind"), (("--bind", "300.1.1.1"), "--bind"),
+    (("--grpc-port", "0"), "--grpc-port"), (("--port", "70000"), "--port"),
+    (("--port", "9000", "--grpc-port", "9000"), "--grpc-port"),
+])
+def test_bad_web_options_exit_2_naming_them(run_view, recording, args, option):
+    rc, _, err, launched = run_view("--web", *args, recording)
+    assert rc == 2 and option in err and err.count("\n") == 1 and launched == []
+
+
+def test_a_viewer_that_fails_exits_1_with_one_line(run_view, recording, monkeypatch):
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(view, "launch", lambda cmd: 3)
+    rc, _, err, _ = run_view(recording)
+    assert rc == 1 and err.count("\n") == 1 and "exited with status 3" in err
+    rc, _, err, _ = run_view("--web", recording)
+    assert rc == 1 and err.count("\n") == 2 and "port 9090 or 9876 in use" in err
+
+
+def test_a_viewer_that_cannot_start_exits_1_with_one_line(recording, monkeypatch, capsys,
+                                                          tmp_path):
+    # the real launcher, on a binary that is not there: nothing starts
+    monkeypatch.setattr(cli, "COMMANDS", ("view",))
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setenv("RERUN_CLI_PATH", str(tmp_path / "no-rerun"))
+    rc = cli.main(["view", str(recording)])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1 and "cannot start the viewer" in err
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_web_server_really_listens_on_localhost_only(recording, tmp_path):
+    """The real `auv-gym view --web` (the bundled rerun server, no browser): the page and the
+    data port listen on 127.0.0.1, the page answers, Ctrl-C stops it with status 0."""
+    psutil = pytest.importorskip("psutil")
+    port, grpc = _free_port(), _free_port()
+    env = {**os.environ, "PYTHONPATH": os.getcwd()}
+    proc = subprocess.Popen([sys.executable, "-m", "auv_gym.cli", "view", "--web", "--port",
+                             str(port), "--grpc-port", str(grpc), str(recording)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        listening: dict[int, str] = {}
+        while time.monotonic() < deadline and len(listening) < 2:
+            time.sleep(0.3)
+            assert proc.poll() is None, proc.communicate()
+            for c in psutil.net_connections(kind="tcp"):
+                if c.status == psutil.CONN_LISTEN and c.laddr.port in (port, grpc):
+                    listening[c.laddr.port] = c.laddr.ip
+        assert listening == {port: "127.0.0.1", grpc: "127.0.0.1"}
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as r:
+            assert r.status == 200 and b"rerun" in r.read().lower()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            _, err = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise
+    assert proc.returncode == 0, err
+    assert f"http://localhost:{port}/?url=rerun+http://localhost:{grpc}/proxy" in err
 
 
 def test_a_partial_recording_is_recovered_before_viewing(run_view, tmp_path, monkeypatch):
