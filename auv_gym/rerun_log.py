@@ -304,7 +304,7 @@ def default_blueprint(
         return rrb.Spatial3DView(
             origin=p(WORLD), name="Vehicle (NED)",
             eye_controls=rrb.EyeControls3D(kind="Orbital", position=EYE_POSITION,
-                                           look_target=(0.0, 0.0, 0.0),
+                                           look_target=(0.0, 0.0, 0.0), eye_up=(0.0, 0.0, -1.0),
                                            tracking_entity="/" + p(AUV)))
 
     def state_panels(extra: Sequence[str]) -> Any:
@@ -324,7 +324,7 @@ def default_blueprint(
             state_panels(roots),
             rrb.Horizontal(time_series_view("NEES", origin=p(NEES)),
                            time_series_view("NIS", origin=p(NIS))),
-            row_shares=[3, 1], name="Estimation")
+            row_shares=[2, 1], name="Estimation")  # room for a legend per estimator
 
     def by_names(root: str, names: Sequence[str], title: str) -> Any:
         return time_series_view(title, origin=p(root),

@@ -204,7 +204,8 @@ def test_the_3d_camera_starts_back_from_the_hull(tmp_path):
     # the hull's 1.6 m length spans about 2 atan(0.8 / d) of the view: < 15° (the default
     # vertical field of view is 55°) keeps it near a fifth of the view, not 80%
     assert np.degrees(2 * np.arctan(rl.BODY_HALF_SIZES[0] / distance)) < 15
-    assert pos[2] < 0  # above the vehicle (NED: z down)
+    assert pos[2] < 0  # above the vehicle (NED: z down), and up is up
+    assert v["properties"]["EyeControls3D:eye_up"] == [[0.0, 0.0, -1.0]]
     assert v["properties"]["EyeControls3D:tracking_entity"] == ["/world/auv"]
 
 

@@ -31,8 +31,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="open .rrd recordings in the Rerun viewer",
         description="Open Rerun recordings (.rrd, written by the env, simulate, estimation, "
                     "training) in the Rerun viewer of the installed rerun-sdk (the version "
-                    "that wrote them). Without a display, print the command to run elsewhere. "
-                    "A .partial file (writer killed) is recovered first.",
+                    "that wrote them). --web serves the web viewer instead (on 127.0.0.1 "
+                    "unless --bind says otherwise) and prints the address to open. Without a "
+                    "display and without --web, say so, print the command to run elsewhere "
+                    "and exit 1 (as when the viewer cannot start or fails). A .partial file "
+                    "(writer killed) is recovered first.",
     )
     p.add_argument("files", nargs="+", metavar="FILE", help=".rrd recordings to open")
     p.add_argument("--print-only", action="store_true",
