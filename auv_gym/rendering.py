@@ -19,8 +19,9 @@ point ``p`` lands at pixel ``(cx + s r·(p - c), cy - s u·(p - c))`` with ``s``
 metre. ``elevation_deg=90, azimuth_deg=0`` is a map view (north up, east right). The scale
 zooms out (down to an eighth) so that the trail fits the frame.
 
-Drawing a 320×240 frame takes about a millisecond (``scripts/bench_render.py``), well
-below an env step with its integration substeps.
+A 320×240 frame takes a few milliseconds (``scripts/bench_render.py`` prints it beside the
+env step and the video encoding of the same frames; figures in the README): about half of
+what encoding it into an MP4 costs, so a recorded step is not dominated by the drawing.
 
 ``human`` mode shows the frames in a matplotlib window; it needs a display (``DISPLAY`` or
 ``WAYLAND_DISPLAY`` on Linux) and an interactive matplotlib backend, and says so otherwise.

@@ -368,7 +368,13 @@ def default_blueprint(
             main = rrb.Horizontal(vehicle(), main, column_shares=[1, 2])
         timeline = TIMELINE_TIME
     else:
-        main = time_series_view("Learning curves", origin=p(TRAIN))
+        # returns and episode lengths have different units: two plots
+        main = rrb.Vertical(
+            time_series_view("Learning curves: return", origin=p(TRAIN),
+                             contents=["+ $origin/**", "- $origin/episode_length"]),
+            time_series_view("Episode length [steps]", origin=p(TRAIN),
+                             contents=["+ $origin/episode_length"]),
+            row_shares=[3, 1], name="Training")
         if with_3d:
             main = rrb.Horizontal(vehicle(), main)
         timeline = TIMELINE_STEP

@@ -27,6 +27,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -48,6 +49,8 @@ def shoot(rrd: Path, out: Path, wait: float, size: tuple[int, int], scale: float
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     line = server.stderr.readline()  # "view: serving … open <address> (Ctrl-C stops)"
     url = line.split(" open ", 1)[1].split(" ", 1)[0]
+    # keep reading the server's log, or a full pipe would stall it
+    threading.Thread(target=server.stderr.read, daemon=True).start()
     profile = tempfile.mkdtemp()
     browser = subprocess.Popen(
         ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
@@ -90,8 +93,12 @@ def shoot(rrd: Path, out: Path, wait: float, size: tuple[int, int], scale: float
     finally:
         os.killpg(browser.pid, signal.SIGTERM)
         browser.wait()
-        server.send_signal(signal.SIGINT)
-        server.wait(timeout=30)
+        server.send_signal(signal.SIGTERM)  # `view --web` stops its server and ends
+        try:
+            server.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait()
         shutil.rmtree(profile, ignore_errors=True)
 
 

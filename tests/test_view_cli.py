@@ -116,7 +116,7 @@ def test_web_serves_on_localhost_by_default_and_prints_the_address(run_view, rec
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     rc, _, err, launched = run_view("--web", "--port", "9123", recording)
     assert rc == 0
-    assert launched[0][1:] == ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", "9123",
+    assert launched[0][1:] == ["--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", "9123",
                                "--port", "9876", str(recording.resolve())]
     assert "http://localhost:9123/?url=rerun+http://localhost:9876/proxy" in err
 
@@ -168,9 +168,11 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_web_server_really_listens_on_localhost_only(recording, tmp_path):
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM])
+def test_web_server_really_listens_on_localhost_only(recording, tmp_path, stop):
     """The real `auv-gym view --web` (the bundled rerun server, no browser): the page and the
-    data port listen on 127.0.0.1, the page answers, Ctrl-C stops it with status 0."""
+    data port listen on 127.0.0.1, the page answers; Ctrl-C or SIGTERM stops it, server
+    included, with status 0."""
     psutil = pytest.importorskip("psutil")
     port, grpc = _free_port(), _free_port()
     env = {**os.environ, "PYTHONPATH": os.getcwd()}
@@ -189,14 +191,17 @@ def test_web_server_really_listens_on_localhost_only(recording, tmp_path):
         assert listening == {port: "127.0.0.1", grpc: "127.0.0.1"}
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as r:
             assert r.status == 200 and b"rerun" in r.read().lower()
+        server = [c for c in psutil.Process(proc.pid).children(recursive=True)]
+        assert server
     finally:
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(stop)
         try:
             _, err = proc.communicate(timeout=20)
         except subprocess.TimeoutExpired:
             proc.kill()
             raise
     assert proc.returncode == 0, err
+    assert not any(c.is_running() and c.status() != psutil.STATUS_ZOMBIE for c in server)
     assert f"http://localhost:{port}/?url=rerun+http://localhost:{grpc}/proxy" in err
 
 

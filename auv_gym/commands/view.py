@@ -18,11 +18,14 @@ import argparse
 import ipaddress
 import os
 import shlex
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -62,11 +65,31 @@ def has_display() -> bool:
 
 
 def launch(cmd: Sequence[str]) -> int:
-    """Run the viewer and wait for it (tests replace this). Returns its exit status."""
+    """Run the viewer and wait for it (tests replace this). Returns its exit status.
+
+    Ctrl-C (SIGINT) or SIGTERM stops it, viewer included (never left running on its own),
+    and counts as a normal end (0): that is how a ``--web`` server is stopped.
+    """
+    proc = subprocess.Popen(list(cmd))
+
+    def stop(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGTERM, stop) if main else None
     try:
-        return subprocess.call(list(cmd))
-    except KeyboardInterrupt:  # Ctrl-C stops a --web server: a normal end
+        return proc.wait()
+    except KeyboardInterrupt:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
         return 0
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, old)
 
 
 def web_url(bind: str, port: int, grpc_port: int) -> str:
@@ -154,7 +177,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"view: cannot open a viewer: {e}", file=sys.stderr)
         return 1
     if args.web:
-        cmd = [exe, "--web-viewer", "--bind", bind, "--web-viewer-port", str(port),
+        # --serve-web: serve the page and the data, open no browser here (--web-viewer would)
+        cmd = [exe, "--serve-web", "--bind", bind, "--web-viewer-port", str(port),
                "--port", str(grpc_port), *map(str, paths)]
     else:
         cmd = [exe, *map(str, paths)]
