@@ -1,15 +1,15 @@
 """The evaluation table of the RL baselines against the classical controllers.
 
 Zero action, LQR, feedback linearization and the shipped SAC / PPO agents
-(``baselines/models``; ``sac-fp`` is the same SAC configuration trained under
+(``auv_gym/rl/models``; ``sac-fp`` is the same SAC configuration trained under
 force-proportional noise) on four scenarios (default ``paper-high`` noise, rough sea =
 10 × ``paper-high``, force-proportional noise, the time-correlated OU disturbance),
 ``--episodes`` episodes each on seeds ``--seed …``; writes ``table.json``, ``table.md``,
 ``table.png`` and ``episodes.rrd`` (one episode per policy side by side) into ``--out``.
-See :mod:`baselines.evaluate_table` for the metrics.
+See :mod:`auv_gym.rl.evaluate_table` for the metrics.
 
 Usage:
-    .venv/bin/python scripts/eval_table.py [--episodes 100] [--seed 0] [--out baselines/eval]
+    .venv/bin/python scripts/eval_table.py [--episodes 100] [--seed 0] [--out auv_gym/rl/eval]
         [--policy NAME=SPEC ...] [--scenarios default,rough-sea,force-prop,correlated]
 """
 
@@ -19,15 +19,15 @@ import argparse
 import shlex
 import sys
 
-from baselines.evaluate_table import CLASSICAL, DEFAULT_AGENTS, SCENARIOS, run_table
+from auv_gym.rl.evaluate_table import CLASSICAL, DEFAULT_AGENTS, SCENARIOS, run_table
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=100, help="episodes per cell (default 100)")
     p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
-    p.add_argument("--out", default="baselines/eval",
-                   help="output directory (default baselines/eval, committed)")
+    p.add_argument("--out", default="auv_gym/rl/eval",
+                   help="output directory (default auv_gym/rl/eval, committed)")
     p.add_argument("--policy", action="append", default=None, metavar="NAME=SPEC",
                    help="a policy to compare (repeatable; default: zero, lqr, fl and the "
                         "shipped agents); SPEC is zero|lqr|fl or a model .zip")

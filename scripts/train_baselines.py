@@ -1,4 +1,4 @@
-"""Train the shipped RL policies and export them to ``baselines/models/`` (documented command).
+"""Train the shipped RL policies and export them to ``auv_gym/rl/models/`` (documented command).
 
 For each ``--algo`` (default: sac, ppo) this runs exactly
 
@@ -6,10 +6,10 @@ For each ``--algo`` (default: sac, ppo) this runs exactly
                   --out results/runs/NAME-SEED --no-progress
 
 (``--noise`` only when not paper-high; ``--hyperparams`` only when given, default
-``baselines/hyperparams/ALGO.yml``; ``NAME`` is ALGO or the stem of HP, e.g.
+``auv_gym/rl/hyperparams/ALGO.yml``; ``NAME`` is ALGO or the stem of HP, e.g.
 ``sac_centered``), then copies the run's best
 model (best deterministic evaluation) and its VecNormalize statistics to
-``baselines/models/ALGO_auvstabilize{.zip,_vecnormalize.pkl}`` with a ``.json`` beside them
+``auv_gym/rl/models/ALGO_auvstabilize{.zip,_vecnormalize.pkl}`` with a ``.json`` beside them
 recording the seed, the commands, the package versions and the training time.
 
 With ``--export-only`` it skips training and exports existing runs.
@@ -20,7 +20,7 @@ Usage:
 
 The shipped policies came from (see their .json):
     .venv/bin/python scripts/train_baselines.py --algo sac \
-        --hyperparams baselines/hyperparams/sac_centered.yml
+        --hyperparams auv_gym/rl/hyperparams/sac_centered.yml
     .venv/bin/python scripts/train_baselines.py --algo ppo
 """
 
@@ -32,9 +32,9 @@ import sys
 from pathlib import Path
 
 from auv_gym.cli import main as cli_main
-from baselines.train import export_model
+from auv_gym.rl.train import export_model
 
-MODELS = Path(__file__).resolve().parents[1] / "baselines" / "models"
+MODELS = Path(__file__).resolve().parents[1] / "auv_gym" / "rl" / "models"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", default="paper-high")
     p.add_argument("--hyperparams", default=None,
-                   help="YAML (default baselines/hyperparams/ALGO.yml; one --algo only)")
+                   help="YAML (default auv_gym/rl/hyperparams/ALGO.yml; one --algo only)")
     p.add_argument("--suffix", default="", help="appended to the exported name")
     p.add_argument("--export-only", action="store_true")
     args = p.parse_args(argv)
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
             if rc != 0:
                 return rc
         meta = export_model(out, MODELS / f"{algo}_auvstabilize{args.suffix}", command=cmd)
-        print(f"exported {out}/best_model.zip -> baselines/models/{algo}_auvstabilize"
+        print(f"exported {out}/best_model.zip -> auv_gym/rl/models/{algo}_auvstabilize"
               f"{args.suffix}.zip (step {meta['exported'].get('timestep')}, trained "
               f"{meta['wall_time_s']} s)")
     return 0

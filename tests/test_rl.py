@@ -20,12 +20,14 @@ import auv_gym  # noqa: F401  (registers the env)
 from auv_gym.cli import main
 from auv_gym.commands.evaluate import evaluate_policy, load_policy
 from auv_gym.rerun_log import RecordingReader
-from baselines.evaluate_table import DEFAULT_AGENTS, paired_difference, run_table
-from baselines.policy import detect_algo, load_sb3_policy
-from baselines.train import ENV_ID, linear_schedule, load_hyperparams, train
+from auv_gym.rl.evaluate_table import DEFAULT_AGENTS, paired_difference, run_table
+from auv_gym.rl.hparams import HYPERPARAMS_DIR, check_hyperparams
+from auv_gym.rl.policy import detect_algo, load_sb3_policy
+from auv_gym.rl.train import ENV_ID, linear_schedule, load_hyperparams, train
 
 TINY = {
-    "sac": {"n_timesteps": 300, "policy": "MlpPolicy", "n_envs": 2,
+    "sac": {"n_timesteps": 300, "policy": "auv_gym.rl.sb3_policies.GainSACPolicy",
+            "n_envs": 2,
             "normalize": {"norm_obs": True, "norm_reward": False},
             "eval_freq": 200, "n_eval_episodes": 2, "learning_starts": 100,
             "batch_size": 32, "buffer_size": 1000, "gradient_steps": 1,
@@ -56,9 +58,14 @@ def sac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_shipped_hyperparams_are_keyed_by_env_id():
-    for algo in ("sac", "ppo"):
-        hp = load_hyperparams(algo)
-        assert hp["n_timesteps"] > 0 and hp["policy"] == "MlpPolicy"
+    for path in sorted(HYPERPARAMS_DIR.glob("*.yml")):
+        algo = "ppo" if path.stem.startswith("ppo") else "sac"
+        hp = load_hyperparams(algo, path=path)
+        cfg = check_hyperparams(algo, hp)
+        assert cfg["n_timesteps"] > 0 and cfg["eval_freq"] > 0, path
+        # the project-only keys are outside the env id's entry (rl-zoo3 reads only that)
+        raw = yaml.safe_load(path.read_text())
+        assert not set(raw[ENV_ID]) & {"eval_freq", "n_eval_episodes", "action_margin"}
     with pytest.raises(ValueError, match="algo"):
         load_hyperparams("dqn")
     with pytest.raises(ValueError, match="no entry"):
@@ -95,9 +102,11 @@ def test_saved_model_round_trip_gives_the_same_actions(tmp_path: Path):
     assert detect_algo(res.last_model) == "sac"
     obs = np.random.default_rng(0).uniform(-0.5, 0.5, (64, 6)).astype(np.float32)
     expected, _ = res.model.predict(res.vec_normalize.normalize_obs(obs), deterministic=True)
-    # the agent's box is widened by action_margin = 0.1; the env (and the policy) clip
-    np.testing.assert_array_equal(res.model.action_space.high, np.full(6, 1.1, np.float32))
-    expected = np.clip(expected, -1.0, 1.0)
+    # trained on the box widened by action_margin = 0.1, saved on the env's box with the
+    # margin as the policy's action_gain: predict stays in [-1, 1]
+    np.testing.assert_array_equal(res.model.action_space.high, np.ones(6, np.float32))
+    assert res.model.policy.action_gain == pytest.approx(1.1)
+    assert np.abs(expected).max() <= 1.0
     np.testing.assert_array_equal(policy.select_action(obs), expected)
     # one observation at a time, as the evaluation loop calls it
     np.testing.assert_allclose(policy.select_action(obs[5]), expected[5], atol=1e-6)
@@ -123,7 +132,7 @@ def test_linear_schedule_and_bad_hyperparams(tmp_path: Path):
 def test_centered_sac_policy_acts_zero_at_rest(tmp_path: Path):
     """CenteredSACPolicy: deterministic action exactly 0 at the rest observation (after
     training, whatever the weights), not elsewhere; and it saves and loads."""
-    hp = {**TINY["sac"], "policy": "baselines.sb3_policies:CenteredSACPolicy",
+    hp = {**TINY["sac"], "policy": "auv_gym.rl.sb3_policies:CenteredSACPolicy",
           "eval_freq": 0}
     for normalize in (False, {"norm_obs": True}):
         out = tmp_path / f"run-{bool(normalize)}"
@@ -148,7 +157,7 @@ def _params(model) -> dict[str, torch.Tensor]:
 def test_sac_training_is_reproducible_for_a_seed(tmp_path: Path):
     """Two tiny SAC runs (centered actor, VecNormalize, action margin, lr schedule, with
     gradient steps) from the same seed give bitwise equal weights and statistics."""
-    hp = {**TINY["sac"], "policy": "baselines.sb3_policies:CenteredSACPolicy",
+    hp = {**TINY["sac"], "policy": "auv_gym.rl.sb3_policies:CenteredSACPolicy",
           "eval_freq": 0}
     runs = [train("sac", seed=4, out=tmp_path / f"run{k}", hyperparams=hp, progress=False,
                   log_curves=False) for k in range(2)]
@@ -203,7 +212,7 @@ SHIPPED = DEFAULT_AGENTS["sac"]
 def test_shipped_sac_policy_clearly_beats_the_zero_action():
     """On 5 episodes (seeds 0-4, the same for both policies) the shipped SAC policy's cost
     is below a tenth of the zero action's on every episode. Measured on seeds 0-99
-    (baselines/eval/table.md): mean return -595.8 for the zero action (the vehicle keeps
+    (auv_gym/rl/eval/table.md): mean return -595.8 for the zero action (the vehicle keeps
     tumbling for 30 s), -14.51 for LQR, -14.98 for the shipped SAC (3.3 % below LQR): a
     cost ratio of about 0.025, so 0.1 leaves a wide margin and still fails for any policy
     that does not stabilize the vehicle (a SAC run of only 4,000 steps scored about -75)."""

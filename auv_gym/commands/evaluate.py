@@ -23,7 +23,7 @@ noise plus an Ornstein–Uhlenbeck disturbance with stationary std 10 % of ``tau
 2 N and 0.1 N·m, and correlation time 2 s: :data:`CORRELATED_DISTURBANCE`).
 
 Policies are looked up by :func:`load_policy`: the classical controllers by name, saved
-stable-baselines3 models (``--policy path/to/model.zip``) through :mod:`baselines.policy`.
+stable-baselines3 models (``--policy path/to/model.zip``) through :mod:`auv_gym.rl.policy`.
 
 ``--rerun FILE.rrd`` also writes the first ``--rerun-episodes`` K episodes (default 1) to
 one Rerun recording, episode k under the entity prefix ``episode-<k>/`` (the project's
@@ -68,7 +68,7 @@ def load_policy(name: str, env: Any) -> Policy:
     The classical controllers of :mod:`auv_gym.control` (``zero``, ``lqr``, ``fl``), built
     from the env's configuration, or the path of a saved stable-baselines3 model (a
     ``.zip``, SAC or PPO, with its VecNormalize statistics beside it), loaded by
-    :func:`baselines.policy.load_sb3_policy` (deterministic actions; needs the ``rl`` extra).
+    :func:`auv_gym.rl.policy.load_sb3_policy` (deterministic actions; needs the ``rl`` extra).
 
     Raises:
         ValueError: unknown policy name, or a model file that cannot be loaded.
@@ -79,7 +79,7 @@ def load_policy(name: str, env: Any) -> Policy:
         return make_controller(name, env)
     if name.endswith(".zip") or "/" in name:
         try:
-            from baselines.policy import load_sb3_policy
+            from auv_gym.rl.policy import load_sb3_policy
         except ImportError as e:
             raise ValueError(f"loading a saved model needs the 'rl' extra ({e})") from None
         policy = load_sb3_policy(name)
@@ -182,7 +182,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--policy", required=True, metavar="zero|lqr|fl|FILE.zip",
                    help="the policy: a classical controller (zero action, LQR, feedback "
                         "linearizing) or a saved stable-baselines3 model, e.g. "
-                        "baselines/models/sac_auvstabilize.zip")
+                        "auv_gym/rl/models/sac_auvstabilize.zip")
     p.add_argument("--episodes", default="10", metavar="N",
                    help="number of episodes, >= 2 (default 10)")
     p.add_argument("--seed", default="0", metavar="S",

@@ -4,9 +4,12 @@
                   [--hyperparams FILE] [--eval-freq N] [--eval-episodes N] [--threads N]
                   [--no-progress] [--no-rerun]
 
-Thin: validates the options and calls :func:`baselines.train.train` (see there for what
+Thin: validates the options and calls :func:`auv_gym.rl.train.train` (see there for what
 goes into ``DIR``: best and last models with their VecNormalize statistics,
-evaluations.npz, the learning curves in train.rrd, metadata.json). Needs the ``rl`` extra.
+evaluations.npz, the learning curves in train.rrd, metadata.json). The run is written into
+a staging folder that replaces ``DIR`` only when it has finished; every mistake in the
+hyperparameter file is one line naming the key, exit 2, before anything is created.
+Needs the ``rl`` extra.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import argparse
 import shlex
 from typing import Any
 
-from auv_gym.cli import UsageError, output_folder, positive_int
+from auv_gym.cli import UsageError, positive_int
 
 
 def add_parser(subparsers: Any) -> None:
@@ -25,9 +28,12 @@ def add_parser(subparsers: Any) -> None:
         "train",
         help="train a SAC or PPO agent (stable-baselines3) on AUVStabilize-v0",
         description="Train a stable-baselines3 agent on AUVStabilize-v0 with the "
-                    "zoo-style hyperparameters of baselines/hyperparams/<algo>.yml, "
+                    "rl-zoo3 hyperparameters of auv_gym/rl/hyperparams/<algo>.yml, "
                     "periodic deterministic evaluation, and the best and last models "
-                    "saved with their normalization statistics into --out.",
+                    "saved with their normalization statistics into --out (written "
+                    "whole when the run has finished; a failed run keeps the previous "
+                    "outputs). A hyperparameter file naming a policy module.Class "
+                    "imports that module: it is trusted like code.",
     )
     p.add_argument("--algo", required=True, metavar="sac|ppo", help="the algorithm")
     p.add_argument("--timesteps", default=None, metavar="N",
@@ -38,8 +44,8 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output directory (default results/runs/<algo>-<seed>)")
     p.add_argument("--hyperparams", default=None, metavar="FILE",
-                   help="zoo-style YAML keyed by env id (default "
-                        "baselines/hyperparams/<algo>.yml)")
+                   help="rl-zoo3 YAML keyed by env id, project-only keys under "
+                        "'auv-gym' (default auv_gym/rl/hyperparams/<algo>.yml)")
     p.add_argument("--eval-freq", default=None, metavar="N",
                    help="timesteps between deterministic evaluations, 0 = none "
                         "(default: the YAML's eval_freq)")
@@ -87,9 +93,15 @@ def run(args: argparse.Namespace) -> int:
     eval_episodes = (None if args.eval_episodes is None
                      else positive_int("--eval-episodes", args.eval_episodes))
     threads = positive_int("--threads", args.threads)
-    output_folder("--out", args.out)  # before any training: fail fast on a bad folder
+    from auv_gym.outputs import OutputError, check_replaceable
+
+    if args.out is not None:  # fail fast on a bad folder; nothing is created before the run
+        try:
+            check_replaceable(args.out)
+        except OutputError as e:
+            raise UsageError(f"--out: {e}") from None
     try:
-        from baselines.train import load_hyperparams, train
+        from auv_gym.rl.train import HyperparamsError, load_hyperparams, train
     except ImportError as e:  # stable-baselines3 / torch missing
         raise UsageError(f"--algo: training needs the 'rl' extra ({e})") from None
     try:
@@ -97,10 +109,15 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise UsageError(f"--hyperparams: {e}") from None
     command = _command_line(args)
-    res = train(args.algo, timesteps=timesteps, seed=seed, noise=args.noise, out=args.out,
-                hyperparams=hp, eval_freq=eval_freq, n_eval_episodes=eval_episodes,
-                progress=not args.no_progress, log_curves=not args.no_rerun,
-                torch_threads=threads, command=command)
+    try:
+        res = train(args.algo, timesteps=timesteps, seed=seed, noise=args.noise,
+                    out=args.out, hyperparams=hp, eval_freq=eval_freq,
+                    n_eval_episodes=eval_episodes, progress=not args.no_progress,
+                    log_curves=not args.no_rerun, torch_threads=threads, command=command)
+    except HyperparamsError as e:
+        raise UsageError(f"--hyperparams: {e}") from None
+    except OutputError as e:
+        raise UsageError(f"--out: {e}") from None
     meta = res.metadata
     print(f"trained {args.algo} for {meta['timesteps']} steps in {meta['wall_time_s']:.1f} s "
           f"-> {res.out}")

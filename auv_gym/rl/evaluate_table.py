@@ -316,7 +316,7 @@ def run_table(out: str | os.PathLike[str], policies: Mapping[str, str] | None = 
         command: recorded in table.json.
         progress: one line per cell on stderr.
     """
-    from baselines.train import package_versions
+    from auv_gym.rl.train import package_versions
 
     if policies is None:
         policies = {p: p for p in CLASSICAL}

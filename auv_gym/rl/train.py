@@ -2,8 +2,9 @@
 
 The training loop is stable-baselines3's; what this module adds is the project's setup:
 
-- hyperparameters from zoo-style YAML keyed by env id (``baselines/hyperparams/<algo>.yml``,
-  :func:`load_hyperparams`);
+- hyperparameters from rl-zoo3 YAML files keyed by env id
+  (``auv_gym/rl/hyperparams/<algo>.yml``, read and validated by :mod:`auv_gym.rl.hparams`:
+  every mistake is a ``ValueError`` naming the key, raised before anything is built);
 - the native batched env through its SB3 adapter
   (:class:`~auv_gym.envs.sb3.AUVStabilizeSB3VecEnv`), wrapped in ``VecMonitor`` and, if the
   YAML asks, ``VecNormalize``;
@@ -22,6 +23,15 @@ numpy and torch (``set_random_seed``), the model and the env, so the same seed a
 give the same parameters on the same machine (tested on a short run). The evaluations do
 not touch the training random streams.
 
+Outputs never mix runs: the run writes into a fresh staging folder beside ``out``
+(:func:`auv_gym.outputs.staged_dir`) that replaces the previous outputs only when the run
+has finished; a bad hyperparameter file, Ctrl-C or a crash leaves the previous run as it
+was, and no empty folder. ``metadata.json`` is written last and describes the files beside
+it (their names, and for the models their sha256 and their statistics' sha256, which
+:func:`auv_gym.rl.policy.load_sb3_policy` checks). A model trained with an
+``action_margin`` is saved on the env's action box (:func:`auv_gym.rl.sb3_policies.
+fold_action_margin`), so plain ``SAC.load(path, env=env)`` works.
+
 Output directory layout (``out``)::
 
     best_model.zip   best_model_vecnormalize.pkl   (best deterministic evaluation)
@@ -29,6 +39,7 @@ Output directory layout (``out``)::
     evaluations.npz  (EvalCallback's: timesteps, results, ep_lengths)
     train.rrd        (learning curves: train/episode_return, train/eval_mean_return, ...)
     metadata.json
+    .auv_gym-output.json (the staging manifest)
 """
 
 from __future__ import annotations
@@ -45,95 +56,41 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-ENV_ID = "AUVStabilize-v0"
-ALGOS = ("sac", "ppo")
-HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
-#: Keys of a hyperparameter entry that configure the run, not the algorithm's constructor.
-RUN_KEYS = ("n_timesteps", "n_envs", "normalize", "eval_freq", "n_eval_episodes",
-            "action_margin")
-#: Hyperparameters that may be zoo-style linear schedules, ``"lin_<initial value>"``.
-SCHEDULE_KEYS = ("learning_rate", "clip_range")
-#: activation_fn names accepted in policy_kwargs.
-ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu", "silu")
+from auv_gym.rl.hparams import (  # noqa: F401  (re-exported)
+    ALGOS,
+    ENV_ID,
+    HYPERPARAMS_DIR,
+    RUN_KEYS,
+    check_hyperparams,
+    check_int,
+    load_hyperparams,
+)
+from auv_gym.rl.policy import VECNORM_SUFFIX, describe_models, vecnormalize_path
+
 #: Offset of the eval env's seed from the training seed.
 EVAL_SEED_OFFSET = 10_000
-#: Suffix of the VecNormalize statistics saved beside a model ``<stem>.zip``.
-VECNORM_SUFFIX = "_vecnormalize.pkl"
-#: The files a run writes into its output directory (a rerun replaces them).
-OUTPUT_FILES = ("best_model.zip", "best_model" + VECNORM_SUFFIX, "last_model.zip",
-                "last_model" + VECNORM_SUFFIX, "evaluations.npz", "train.rrd",
-                "train.rrd.partial", "metadata.json")
+#: The model files of a run (described in metadata.json's "models").
+MODEL_FILES = ("best_model.zip", "last_model.zip")
 #: Packages whose versions metadata.json records.
 VERSION_PACKAGES = ("numpy", "torch", "stable-baselines3", "gymnasium", "numba", "auv_gym")
 
 
-def load_hyperparams(algo: str, env_id: str = ENV_ID, path: str | os.PathLike[str] | None = None
-                     ) -> dict[str, Any]:
-    """The hyperparameters of ``algo`` for ``env_id`` from a zoo-style YAML file.
-
-    Args:
-        algo: ``"sac"`` or ``"ppo"``.
-        env_id: the top-level key of the YAML file.
-        path: YAML file (default ``baselines/hyperparams/<algo>.yml``).
-
-    Returns:
-        A new dict (the entry of ``env_id``).
-
-    Raises:
-        ValueError: unknown algo, missing file or env id, or a malformed entry.
-    """
-    if algo not in ALGOS:
-        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
-    p = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
-    if not p.is_file():
-        raise ValueError(f"hyperparams: no such file {p}")
-    with p.open() as f:
-        data = yaml.safe_load(f)
-    if not isinstance(data, dict) or env_id not in data:
-        raise ValueError(f"hyperparams: {p} has no entry for {env_id!r}")
-    entry = data[env_id]
-    if not isinstance(entry, dict):
-        raise ValueError(f"hyperparams: the entry {env_id!r} of {p} must be a mapping")
-    return dict(entry)
-
-
-def _policy_kwargs(raw: Any) -> dict[str, Any]:
-    """YAML policy_kwargs → SB3 kwargs (``activation_fn`` given by name)."""
-    import torch
-
-    if raw is None:
-        return {}
-    if not isinstance(raw, dict):
-        raise ValueError(f"hyperparams: policy_kwargs must be a mapping, got {raw!r}")
-    kw = dict(raw)
-    act = kw.get("activation_fn")
-    if act is not None:
-        table = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh, "elu": torch.nn.ELU,
-                 "leaky_relu": torch.nn.LeakyReLU, "silu": torch.nn.SiLU}
-        if act not in table:
-            raise ValueError(f"hyperparams: activation_fn must be one of {ACTIVATIONS}, "
-                             f"got {act!r}")
-        kw["activation_fn"] = table[act]
-    return kw
-
-
 def linear_schedule(value: Any, name: str) -> Any:
-    """A number, or ``"lin_X"`` (zoo style): X decayed linearly to 0 over training."""
+    """A number, or ``"lin_X"`` (zoo style): X decayed linearly to 0 over training, as
+    stable-baselines3's ``LinearSchedule(X, 0, 1)`` (a class, so a saved model holds no
+    pickled function)."""
     if isinstance(value, str):
         if not value.startswith("lin_"):
             raise ValueError(f"hyperparams: {name} must be a number or 'lin_<value>', "
                              f"got {value!r}")
+        from stable_baselines3.common.utils import LinearSchedule
+
         try:
             start = float(value[4:])
         except ValueError:
             raise ValueError(f"hyperparams: {name}: bad schedule {value!r}") from None
-
-        def schedule(progress_remaining: float) -> float:
-            return progress_remaining * start
-
-        return schedule
+        return LinearSchedule(start, 0.0, 1.0)
     return value
 
 
@@ -168,21 +125,6 @@ def widen_actions(venv: Any, margin: float) -> Any:
     return WidenedActions(venv)
 
 
-def _policy_class(spec: Any) -> Any:
-    """``"MlpPolicy"`` (an SB3 alias) as is, or ``"module:Class"`` imported."""
-    if not isinstance(spec, str):
-        raise ValueError(f"hyperparams: policy must be a string, got {spec!r}")
-    if ":" not in spec:
-        return spec
-    import importlib
-
-    module, _, name = spec.partition(":")
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError) as e:
-        raise ValueError(f"hyperparams: policy {spec!r} cannot be imported ({e})") from None
-
-
 def package_versions() -> dict[str, str]:
     """Versions of Python and of :data:`VERSION_PACKAGES` (``"missing"`` if absent)."""
     out = {"python": platform.python_version()}
@@ -192,13 +134,6 @@ def package_versions() -> dict[str, str]:
         except importlib_metadata.PackageNotFoundError:
             out[name] = "missing"
     return out
-
-
-def vecnormalize_path(model_path: str | os.PathLike[str]) -> Path:
-    """Where the VecNormalize statistics of ``<stem>.zip`` live: ``<stem>_vecnormalize.pkl``."""
-    p = Path(model_path)
-    stem = p.name[:-4] if p.name.endswith(".zip") else p.name
-    return p.with_name(stem + VECNORM_SUFFIX)
 
 
 def make_vec_env(n_envs: int, seed: int, env_kwargs: dict[str, Any],
@@ -241,12 +176,24 @@ class TrainResult:
     vec_normalize: Any = None
 
 
+def save_statistics(vn: Any, path: str | os.PathLike[str], action_space: Any) -> None:
+    """Save a live ``VecNormalize`` with ``action_space`` as its box (the env's, not the
+    widened one: ``VecNormalize.load(path, venv)`` keeps the box it was pickled with)."""
+    old = vn.action_space
+    vn.action_space = action_space
+    try:
+        vn.save(str(path))
+    finally:
+        vn.action_space = old
+
+
 def _callbacks(eval_env: Any, out: Path, eval_freq_calls: int, n_eval_episodes: int,
-               eval_seed: int, total: int, progress: bool, rec: Any) -> list[Any]:
+               eval_seed: int, total: int, progress: bool, rec: Any,
+               env_box: Any) -> list[Any]:
     """EvalCallback (reseeded, saving VecNormalize with the best model), progress, Rerun."""
     from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
-    from baselines.sb3_policies import sync_rest_observation
+    from auv_gym.rl.sb3_policies import sync_rest_observation
 
     class SaveVecNormalize(BaseCallback):
         """Called on a new best: save the training VecNormalize beside best_model.zip."""
@@ -254,7 +201,7 @@ def _callbacks(eval_env: Any, out: Path, eval_freq_calls: int, n_eval_episodes: 
         def _on_step(self) -> bool:
             vn = self.model.get_vec_normalize_env()
             if vn is not None:
-                vn.save(str(vecnormalize_path(out / "best_model.zip")))
+                save_statistics(vn, vecnormalize_path(out / "best_model.zip"), env_box)
             return True
 
     class ReseededEvalCallback(EvalCallback):
@@ -361,10 +308,19 @@ class _Curves:
         self.rec.close()
 
 
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+class HyperparamsError(ValueError):
+    """The hyperparameters (or the algorithm's constructor) refused the run's settings."""
+
+
+def _fold_saved(path: Path, cls: Any, margin: float, env_box: Any) -> None:
+    """Re-save a model that EvalCallback saved on the widened box, on the env's box."""
+    from auv_gym.rl.safe_load import safe_custom_objects
+    from auv_gym.rl.sb3_policies import fold_action_margin
+
+    custom, _ = safe_custom_objects(path)
+    model = cls.load(str(path), device="cpu", custom_objects=custom)
+    fold_action_margin(model, margin)
+    model.save(str(path))
 
 
 def train(
@@ -383,7 +339,7 @@ def train(
     torch_threads: int = 1,
     command: str | None = None,
 ) -> TrainResult:
-    """Train ``algo`` on AUVStabilize-v0 and write the run into ``out``.
+    """Train ``algo`` on AUVStabilize-v0 and write the run into ``out`` (staged).
 
     Args:
         algo: ``"sac"`` or ``"ppo"``.
@@ -392,7 +348,8 @@ def train(
             ``seed + EVAL_SEED_OFFSET``).
         noise: a ``--noise`` value of ``auv-gym evaluate`` (``paper-high``, ``rough-sea``,
             ``force-proportional``, ``correlated``, ...).
-        out: output directory (default ``results/runs/<algo>-<seed>``).
+        out: output directory (default ``results/runs/<algo>-<seed>``); replaced whole when
+            the run has finished, untouched if it fails.
         hyperparams: the entry to use (default :func:`load_hyperparams(algo)`).
         overrides: keys replacing those of ``hyperparams`` (e.g. a smaller net for tests).
         eval_freq: timesteps between evaluations (default the YAML's; 0 disables them).
@@ -406,49 +363,43 @@ def train(
         A :class:`TrainResult`.
 
     Raises:
-        ValueError: bad arguments (naming them).
+        HyperparamsError: a bad hyperparameter (``"hyperparams: <key>: ..."``), raised
+            before any folder is created.
+        auv_gym.outputs.OutputError: ``out`` may not be written (before anything runs).
+        ValueError: other bad arguments (naming them).
     """
     import torch
+    from gymnasium import spaces
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.utils import set_random_seed
 
     from auv_gym.commands.evaluate import env_kwargs_for_noise
+    from auv_gym.outputs import check_replaceable, staged_dir
+    from auv_gym.rl.sb3_policies import fold_action_margin
 
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
-    seed = _check_int("seed", seed, 0)
-    torch_threads = _check_int("torch_threads", torch_threads, 1)
+    seed = check_int("seed", seed, 0)
+    torch_threads = check_int("torch_threads", torch_threads, 1)
     env_kwargs = env_kwargs_for_noise(noise)
     hp = dict(hyperparams) if hyperparams is not None else load_hyperparams(algo)
     hp.update(overrides or {})
-    total = _check_int("timesteps", hp.get("n_timesteps") if timesteps is None else timesteps, 1)
-    n_envs = _check_int("n_envs", hp.get("n_envs", 1), 1)
-    normalize = hp.get("normalize", False)
-    if normalize is True:
-        normalize = {}
-    elif normalize is False or normalize is None:
-        normalize = None
-    elif not isinstance(normalize, dict):
-        raise ValueError(f"hyperparams: normalize must be true, false or a mapping, "
-                         f"got {normalize!r}")
-    freq = _check_int("eval_freq", hp.get("eval_freq", 10_000) if eval_freq is None
-                      else eval_freq, 0)
-    n_eval = _check_int("n_eval_episodes", hp.get("n_eval_episodes", 10)
-                        if n_eval_episodes is None else n_eval_episodes, 1)
-    margin = hp.get("action_margin", 0.0)
-    if isinstance(margin, bool) or not (isinstance(margin, int | float) and 0 <= margin < 10):
-        raise ValueError(f"hyperparams: action_margin must be in [0, 10), got {margin!r}")
-    algo_kwargs = {k: v for k, v in hp.items() if k not in RUN_KEYS}
-    for key in SCHEDULE_KEYS:
-        if key in algo_kwargs:
-            algo_kwargs[key] = linear_schedule(algo_kwargs[key], key)
-    policy = _policy_class(algo_kwargs.pop("policy", "MlpPolicy"))
-    algo_kwargs["policy_kwargs"] = _policy_kwargs(algo_kwargs.get("policy_kwargs"))
+    if timesteps is not None:
+        hp["n_timesteps"] = timesteps
+    if eval_freq is not None:
+        hp["eval_freq"] = eval_freq
+    if n_eval_episodes is not None:
+        hp["n_eval_episodes"] = n_eval_episodes
+    try:
+        cfg = check_hyperparams(algo, hp)
+    except ValueError as e:
+        raise HyperparamsError(str(e)) from None
+    total, n_envs, normalize = cfg["n_timesteps"], cfg["n_envs"], cfg["normalize"]
+    freq, n_eval, margin = cfg["eval_freq"], cfg["n_eval_episodes"], cfg["action_margin"]
+    policy, algo_kwargs = cfg["policy"], cfg["algo_kwargs"]
     gamma = float(algo_kwargs.get("gamma", 0.99))
     out_dir = Path(out) if out is not None else Path("results") / "runs" / f"{algo}-{seed}"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for name in OUTPUT_FILES:  # a previous run's outputs would be mistaken for this one's
-        (out_dir / name).unlink(missing_ok=True)
+    check_replaceable(out_dir)
 
     prev_threads = torch.get_num_threads()
     torch.set_num_threads(torch_threads)
@@ -456,23 +407,41 @@ def train(
     random.seed(seed)
     train_env = make_vec_env(n_envs, seed, env_kwargs, normalize, gamma, training=True,
                              action_margin=margin)
+    env_box = spaces.Box(-1.0, 1.0, shape=train_env.action_space.shape, dtype=np.float32)
     eval_env = None
     if freq > 0:
         eval_env = make_vec_env(min(n_eval, 10), seed + EVAL_SEED_OFFSET, env_kwargs,
                                 normalize, gamma, training=False, action_margin=margin)
     cls = SAC if algo == "sac" else PPO
-    curves = _Curves(out_dir / "train.rrd", f"{algo} seed {seed}") if log_curves else None
-    t0 = time.perf_counter()
+    curves = None
     try:
-        model = cls(policy, train_env, seed=seed, device="cpu", verbose=0, **algo_kwargs)
-        cbs = _callbacks(eval_env, out_dir, max(1, freq // n_envs), n_eval,
-                         seed + EVAL_SEED_OFFSET, total, progress, curves)
-        model.learn(total_timesteps=total, callback=cbs)
-        wall = time.perf_counter() - t0
-        last = out_dir / "last_model.zip"
-        model.save(str(last))
-        if normalize is not None:
-            train_env.save(str(vecnormalize_path(last)))
+        try:  # the constructor's own checks, before any folder exists
+            model = cls(policy, train_env, seed=seed, device="cpu", verbose=0, **algo_kwargs)
+        except (TypeError, ValueError, AssertionError) as e:
+            msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise HyperparamsError(f"hyperparams: {cls.__name__} refused them: {msg}") from None
+        info = {"command": command if command is not None else " ".join(sys.argv)}
+        with staged_dir(out_dir, info=info) as stage:
+            curves = (_Curves(stage / "train.rrd", f"{algo} seed {seed}") if log_curves
+                      else None)
+            t0 = time.perf_counter()
+            cbs = _callbacks(eval_env, stage, max(1, freq // n_envs), n_eval,
+                             seed + EVAL_SEED_OFFSET, total, progress, curves, env_box)
+            model.learn(total_timesteps=total, callback=cbs)
+            wall = time.perf_counter() - t0
+            if curves is not None:
+                curves.close()
+                curves = None
+            fold_action_margin(model, margin)
+            model.save(str(stage / "last_model.zip"))
+            if normalize is not None:
+                save_statistics(train_env, vecnormalize_path(stage / "last_model.zip"),
+                                env_box)
+            if margin and (stage / "best_model.zip").is_file():
+                _fold_saved(stage / "best_model.zip", cls, margin, env_box)
+            meta = _metadata(stage, algo, noise, env_kwargs, seed, model, total, n_envs, hp,
+                             normalize, freq, n_eval, info["command"], torch_threads, wall)
+            (stage / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n")
     finally:
         if curves is not None:
             curves.close()
@@ -481,14 +450,25 @@ def train(
             eval_env.close()
         torch.set_num_threads(prev_threads)
     best = out_dir / "best_model.zip"
+    return TrainResult(out_dir, best if best.is_file() else None, out_dir / "last_model.zip",
+                       meta, model, train_env if normalize is not None else None)
+
+
+def _metadata(stage: Path, algo: str, noise: str, env_kwargs: dict[str, Any], seed: int,
+              model: Any, total: int, n_envs: int, hp: dict[str, Any],
+              normalize: dict[str, Any] | None, freq: int, n_eval: int, command: str,
+              torch_threads: int, wall: float) -> dict[str, Any]:
+    """metadata.json: how the run was made, and the files beside it (with hashes)."""
     evals = None
-    if (out_dir / "evaluations.npz").is_file() and freq > 0:
-        with np.load(out_dir / "evaluations.npz") as z:
+    if (stage / "evaluations.npz").is_file() and freq > 0:
+        with np.load(stage / "evaluations.npz") as z:
             res = z["results"].mean(axis=1)
             evals = {"timesteps": z["timesteps"].tolist(), "mean_return": res.tolist(),
                      "best_timestep": int(z["timesteps"][int(np.argmax(res))]),
                      "best_mean_return": float(res.max())}
-    meta = {
+    files = sorted(str(q.relative_to(stage)) for q in stage.rglob("*")
+                   if q.is_file() and not q.name.startswith("."))
+    return {
         "algo": algo,
         "env_id": ENV_ID,
         "noise": noise,
@@ -502,27 +482,27 @@ def train(
         "eval": None if freq == 0 else {"freq": freq, "episodes": n_eval,
                                         "seed": seed + EVAL_SEED_OFFSET,
                                         "deterministic": True, **(evals or {})},
-        "command": command if command is not None else " ".join(sys.argv),
+        "command": command,
         "torch_threads": torch_threads,
         "wall_time_s": round(wall, 2),
         "versions": package_versions(),
         "machine": {"platform": platform.platform(), "processor": platform.machine(),
                     "cpu_count": os.cpu_count()},
+        "files": [*files, "metadata.json"],
+        "models": describe_models(stage, list(MODEL_FILES)),
     }
-    (out_dir / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n")
-    return TrainResult(out_dir, best if best.is_file() else None, last, meta, model,
-                       train_env if normalize is not None else None)
 
 
 def export_model(run_dir: str | os.PathLike[str], dest: str | os.PathLike[str], *,
                  which: str = "best", command: str | None = None) -> dict[str, Any]:
     """Copy a run's model and statistics to ``dest.zip`` / ``dest_vecnormalize.pkl`` and
-    record how it was made in ``dest.json`` (the run's metadata.json, plus what was copied;
-    the learning curves stay in the run's train.rrd: recordings are not committed).
+    record how it was made in ``dest.json`` (the run's metadata.json, plus what was copied
+    and its ``"models"`` entry with the hashes the loader checks; the learning curves stay
+    in the run's train.rrd: recordings are not committed).
 
     Args:
         run_dir: a :func:`train` output directory.
-        dest: destination path without suffix, e.g. ``baselines/models/sac_auvstabilize``.
+        dest: destination path without suffix, e.g. ``auv_gym/rl/models/sac_auvstabilize``.
         which: ``"best"`` (best deterministic evaluation) or ``"last"``.
         command: the export command, recorded.
 
@@ -546,6 +526,8 @@ def export_model(run_dir: str | os.PathLike[str], dest: str | os.PathLike[str], 
     if vn.is_file():
         shutil.copyfile(vn, d.with_name(d.name + VECNORM_SUFFIX))
         files.append(d.name + VECNORM_SUFFIX)
+    meta.pop("files", None)  # the run folder's; the exported files are these:
+    meta["models"] = describe_models(d.parent, [d.name + ".zip"])
     meta["exported"] = {"from": str(src), "which": which, "files": files,
                         "export_command": command}
     if which == "best" and meta.get("eval"):
