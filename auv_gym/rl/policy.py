@@ -297,7 +297,6 @@ def load_sb3_policy(path: str | os.PathLike[str], *, name: str | None = None,
         raise ValueError(f"no such model file: {p}")
     algo = detect_algo(p)
     custom, _replaced = safe_custom_objects(p)
-    vn_path = resolve_vecnormalize(p, vecnormalize)
     if torch_threads is not None:
         torch.set_num_threads(int(torch_threads))
     cls = SAC if algo == "sac" else PPO
@@ -312,6 +311,7 @@ def load_sb3_policy(path: str | os.PathLike[str], *, name: str | None = None,
         if t.is_floating_point() and not bool(torch.isfinite(t).all()):
             raise ValueError(f"{p}: the policy's weights hold NaN or infinite values ({key})")
     obs_dim = int(np.prod(model.observation_space.shape))
+    vn_path = resolve_vecnormalize(p, vecnormalize)
     vn = load_vecnormalize(vn_path, obs_dim) if vn_path is not None else None
     stem = p.name[:-4] if p.name.endswith(".zip") else p.name
     return SB3Policy(model, vn, name=name or stem)
