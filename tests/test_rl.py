@@ -280,3 +280,118 @@ def test_table_cells_equal_auv_gym_evaluate(tmp_path: Path, capsys: pytest.Captu
     x0 = [rec.scalars(f"policy/{n}/state/v/vx", timeline="sim_time")[1][0]
           for n in ("zero", "lqr")]
     assert x0[0] == x0[1]
+
+
+# ----- hyperparameter mistakes and staged outputs (issue 9) -------------------------------
+_BASE = {"n_timesteps": 300, "policy": "MlpPolicy", "n_envs": 2, "learning_starts": 100,
+         "batch_size": 32, "buffer_size": 1000, "policy_kwargs": {"net_arch": [16]}}
+
+
+@pytest.mark.parametrize(("text", "key"), [
+    ("AUVStabilize-v0: {n_timesteps: [1, 2", "not valid YAML"),
+    ({"foo": 1}, "foo"),
+    ({"batch_size": "big"}, "batch_size"),
+    ({"n_envs": -3}, "n_envs"),
+    ({"gamma": 2}, "gamma"),
+    ({"learning_rate": "cos_0.1"}, "learning_rate"),
+    ({"train_freq": [1, "hour"]}, "train_freq"),
+    ({"normalize": {"norm_obs": 1}}, "normalize.norm_obs"),
+    ({"normalize": {"clip": 5}}, "normalize.clip"),
+    ({"policy_kwargs": "dict(activation_fn=nn.Evil)"}, "activation_fn"),
+    ({"policy_kwargs": "dict(net_arch=__import__('os').system('touch PWNED'))"},
+     "policy_kwargs.net_arch"),
+    ({"policy": "os.system"}, "policy"),
+    ({"policy": "no_such_module.Policy"}, "policy"),
+    ({"env_wrapper": "gymnasium.wrappers.TimeLimit"}, "env_wrapper"),
+    ({"auv-gym": {"eval_frq": 5}}, "eval_frq"),
+    ({"auv-gym": {"action_margin": 0.1}}, "action_margin"),  # needs a GainSACPolicy
+    ({"auv-gym": {"n_eval_episodes": 0}}, "n_eval_episodes"),
+    ({"ent_coef": "auto_x"}, "ent_coef"),
+    ({"target_entropy": [1]}, "target_entropy"),
+])
+def test_every_hyperparams_mistake_is_one_line_naming_the_key(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+        text: object, key: str):
+    monkeypatch.chdir(tmp_path)
+    hp = tmp_path / "hp.yml"
+    if isinstance(text, str):
+        hp.write_text(text)
+    else:
+        entry, project = dict(_BASE), {}
+        for k, v in text.items():
+            if k == "auv-gym":
+                project = v
+            else:
+                entry[k] = v
+        doc = {ENV_ID: entry, **({"auv-gym": {ENV_ID: project}} if project else {})}
+        hp.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "new" / "run"
+    rc = main(["train", "--algo", "sac", "--out", str(out), "--hyperparams", str(hp),
+               "--no-progress", "--no-rerun"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2, err
+    assert "--hyperparams" in err and key in err and "\n" not in err, err
+    assert not (tmp_path / "new").exists()  # no folder, empty or not
+    assert not (tmp_path / "PWNED").exists() and not Path("results").exists()
+
+
+def test_the_algorithms_own_refusals_are_hyperparams_errors(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    hp = tmp_path / "hp.yml"
+    hp.write_text(yaml.safe_dump({ENV_ID: {**TINY["ppo"], "n_steps": 1, "n_envs": 1}}))
+    rc = main(["train", "--algo", "ppo", "--out", str(tmp_path / "new" / "run"),
+               "--hyperparams", str(hp), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "PPO refused them" in err and "\n" not in err, err
+    assert not (tmp_path / "new").exists()
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_failed_run_keeps_the_previous_outputs(tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch):
+    from stable_baselines3 import PPO
+
+    from auv_gym.rl.policy import sha256
+
+    out = tmp_path / "run"
+    res = train("ppo", seed=5, out=out, hyperparams=TINY["ppo"], progress=False,
+                log_curves=False)
+    before = _snapshot(out)
+    meta = json.loads(before["metadata.json"])
+    # metadata.json describes exactly the files beside it, with the models' hashes
+    assert sorted(meta["files"]) == sorted(k for k in before if not k.startswith("."))
+    entry = meta["models"]["last_model.zip"]
+    assert entry["sha256"] == sha256(res.last_model)
+    assert entry["vecnormalize_sha256"] == sha256(out / entry["vecnormalize"])
+    assert "best_model.zip" not in meta["models"]  # no evaluation ran: no best model
+
+    for exc in (RuntimeError("the disk is on fire"), KeyboardInterrupt()):
+        def learn(self, *args, exc=exc, **kwargs):
+            (Path(self.tensorboard_log or out.parent) / "junk").touch()
+            raise exc
+
+        monkeypatch.setattr(PPO, "learn", learn)
+        with pytest.raises(type(exc)):
+            train("ppo", seed=6, out=out, hyperparams=TINY["ppo"], progress=False,
+                  log_curves=False)
+        assert _snapshot(out) == before  # the previous run, byte for byte
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name != "junk") == ["run"]
+    monkeypatch.undo()
+    # a run that finishes replaces the old outputs whole
+    train("ppo", seed=6, out=out, hyperparams=TINY["ppo"], progress=False, log_curves=False)
+    assert json.loads((out / "metadata.json").read_text())["seed"] == 6
+    assert load_sb3_policy(out / "last_model.zip").vecnormalize is not None
+
+
+def test_train_refuses_a_foreign_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("do not delete")
+    rc = main(["train", "--algo", "ppo", "--out", str(mine), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "--out" in err and "\n" not in err
+    assert (mine / "thesis.tex").read_text() == "do not delete"

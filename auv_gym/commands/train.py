@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         hp = load_hyperparams(args.algo, path=args.hyperparams)
     except ValueError as e:
-        raise UsageError(f"--hyperparams: {e}") from None
+        raise UsageError(f"--hyperparams: {str(e).removeprefix('hyperparams: ')}") from None
     command = _command_line(args)
     try:
         res = train(args.algo, timesteps=timesteps, seed=seed, noise=args.noise,
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
                     n_eval_episodes=eval_episodes, progress=not args.no_progress,
                     log_curves=not args.no_rerun, torch_threads=threads, command=command)
     except HyperparamsError as e:
-        raise UsageError(f"--hyperparams: {e}") from None
+        raise UsageError(f"--hyperparams: {str(e).removeprefix('hyperparams: ')}") from None
     except OutputError as e:
         raise UsageError(f"--out: {e}") from None
     meta = res.metadata
