@@ -18,8 +18,8 @@ It checks that the deterministic actions on 4,096 random observations are bitwis
 of the old file (clipped to [-1, 1], as the env does) within 5e-7 (float32 rounding of
 the two affine maps; measured: 0 for PPO, 1.2e-7 for the SACs).
 
-Usage: ``.venv/bin/python scripts/migrate_models.py`` (run once on 2026-12-15; idempotent
-files are refused: it only migrates files that still name ``baselines``).
+Usage: ``.venv/bin/python scripts/migrate_models.py`` (run once on 2026-12-15; files already
+migrated are left as they are).
 """
 
 from __future__ import annotations

@@ -10,18 +10,26 @@ For each ``--algo`` (default: sac, ppo) this runs exactly
 ``sac_centered``), then copies the run's best
 model (best deterministic evaluation) and its VecNormalize statistics to
 ``auv_gym/rl/models/ALGO_auvstabilize{.zip,_vecnormalize.pkl}`` with a ``.json`` beside them
-recording the seed, the commands, the package versions and the training time.
+recording the seed, the commands, the package versions, the training time and the sha256
+of the model and its statistics (which the loader checks). ``--suffix`` is appended to the
+exported name: give one for any variant, or it overwrites the shipped default model.
 
 With ``--export-only`` it skips training and exports existing runs.
 
 Usage:
     .venv/bin/python scripts/train_baselines.py [--algo sac --algo ppo] [--seed 0]
-        [--hyperparams FILE] [--noise paper-high] [--export-only]
+        [--hyperparams FILE] [--noise paper-high] [--suffix _NAME] [--export-only]
 
 The shipped policies came from (see their .json):
     .venv/bin/python scripts/train_baselines.py --algo sac \
         --hyperparams auv_gym/rl/hyperparams/sac_centered.yml
     .venv/bin/python scripts/train_baselines.py --algo ppo
+    .venv/bin/python scripts/train_baselines.py --algo sac \
+        --hyperparams auv_gym/rl/hyperparams/sac_centered.yml --noise force-proportional \
+        --suffix _forceprop
+
+(then re-saved for plain ``SAC.load`` by ``scripts/migrate_models.py``; a new run is saved
+that way directly).
 """
 
 from __future__ import annotations

@@ -67,7 +67,7 @@ def load_policy(name: str, env: Any) -> Policy:
 
     The classical controllers of :mod:`auv_gym.control` (``zero``, ``lqr``, ``fl``), built
     from the env's configuration, or the path of a saved stable-baselines3 model (a
-    ``.zip``, SAC or PPO, with its VecNormalize statistics beside it), loaded by
+    ``.zip``, SAC or PPO, with the VecNormalize statistics its metadata names), loaded by
     :func:`auv_gym.rl.policy.load_sb3_policy` (deterministic actions; needs the ``rl`` extra).
 
     Raises:
@@ -182,7 +182,13 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--policy", required=True, metavar="zero|lqr|fl|FILE.zip",
                    help="the policy: a classical controller (zero action, LQR, feedback "
                         "linearizing) or a saved stable-baselines3 model, e.g. "
-                        "auv_gym/rl/models/sac_auvstabilize.zip")
+                        "auv_gym/rl/models/sac_auvstabilize.zip. Loading a model runs "
+                        "none of its pickled code (fields and VecNormalize statistics "
+                        "through an allowlist of numpy, Gymnasium and stable-baselines3 "
+                        "classes, tensors with torch's weights_only loader); it uses the "
+                        "statistics its metadata names (<stem>.json or metadata.json, "
+                        "sha256-checked; rl-zoo3's config.yml), never a pickle merely "
+                        "lying beside it. Still trusted: the installed packages")
     p.add_argument("--episodes", default="10", metavar="N",
                    help="number of episodes, >= 2 (default 10)")
     p.add_argument("--seed", default="0", metavar="S",

@@ -20,13 +20,15 @@ Scenarios (``--noise`` values of ``auv-gym evaluate``):
 ==================  ==========================================================
 
 Outputs (:func:`run_table`): ``table.json`` (every cell's metrics and per-episode returns,
-the command, the versions), ``table.md`` (the markdown table), ``table.png`` (the plot) and
-``episodes.rrd`` (one episode per policy of the default scenario, side by side, each under
-the entity prefix ``policy/<name>``).
+the command, the versions; floats to 10 significant digits and no wall times, so a rerun
+rewrites no committed byte; the models act with one torch thread), ``table.md`` (the
+markdown table), ``table.png`` (the plot) and ``episodes.rrd`` (one episode per policy of
+the default scenario, side by side, each under the entity prefix ``policy/<name>``).
 """
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -38,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from auv_gym.commands.evaluate import ENV_ID, env_kwargs_for_noise, evaluate_policy, load_policy
+from auv_gym.outputs import atomic_write
 
 #: Scenario name → ``--noise`` value.
 SCENARIOS: dict[str, str] = {
@@ -67,6 +70,23 @@ def _make_env(noise: str, episodes: int) -> Any:
 
     return RecordEpisodeStatistics(gym.make(ENV_ID, **env_kwargs_for_noise(noise)),
                                    buffer_length=episodes)
+
+
+#: Significant digits of the floats in table.json: a rerun on the same code and packages
+#: rewrites no committed byte (wall times, which always differ, are printed, not stored).
+JSON_DIGITS = 10
+
+
+def committed(obj: Any) -> Any:
+    """``obj`` as table.json stores it: floats to :data:`JSON_DIGITS` significant digits,
+    no ``wall_time_s`` entries."""
+    if isinstance(obj, float):
+        return float(f"{obj:.{JSON_DIGITS}g}")
+    if isinstance(obj, dict):
+        return {k: committed(v) for k, v in obj.items() if k != "wall_time_s"}
+    if isinstance(obj, list | tuple):
+        return [committed(v) for v in obj]
+    return obj
 
 
 def paired_difference(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
@@ -295,8 +315,10 @@ def plot(table: Mapping[str, Any], path: str | os.PathLike[str]) -> Path:
     fig.tight_layout()
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
+    atomic_write(p, buf.getvalue())
     return p
 
 
@@ -329,11 +351,12 @@ def run_table(out: str | os.PathLike[str], policies: Mapping[str, str] | None = 
     table["command"] = command
     table["versions"] = package_versions()
     table["wall_time_s"] = round(time.perf_counter() - t0, 1)
-    (o / "table.json").write_text(json.dumps(table, indent=1, allow_nan=False) + "\n")
+    atomic_write(o / "table.json", json.dumps(committed(table), indent=1, allow_nan=False)
+                 + "\n")
     md = markdown(table)
     if command:
         md = f"Command: `{command}`\n\n" + md
-    (o / "table.md").write_text(md)
+    atomic_write(o / "table.md", md)
     plot(table, o / "table.png")
     first = next(iter((scenarios or SCENARIOS).values()))
     write_episodes(o / "episodes.rrd", policies, first,
