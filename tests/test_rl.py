@@ -395,3 +395,18 @@ def test_train_refuses_a_foreign_folder(tmp_path: Path, capsys: pytest.CaptureFi
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "--out" in err and "\n" not in err
     assert (mine / "thesis.tex").read_text() == "do not delete"
+
+
+def test_rerunning_the_table_rewrites_no_committed_byte(tmp_path: Path):
+    """table.json / table.md / table.png of two runs are byte-identical (no wall times,
+    10-digit floats); the returned table still has the wall times, for the progress line."""
+    runs = []
+    for k in range(2):
+        table = run_table(tmp_path / f"t{k}", {"zero": "zero", "lqr": "lqr"},
+                          {"default": "paper-high"}, episodes=2, seed=3, command="cmd",
+                          progress=False)
+        assert table["wall_time_s"] >= 0
+        runs.append({n: (tmp_path / f"t{k}" / n).read_bytes()
+                     for n in ("table.json", "table.md", "table.png")})
+    assert runs[0] == runs[1]
+    assert b"wall_time_s" not in runs[0]["table.json"]
