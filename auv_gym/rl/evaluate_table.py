@@ -89,6 +89,19 @@ def committed(obj: Any) -> Any:
     return obj
 
 
+def portable(spec: str | os.PathLike[str]) -> str:
+    """A policy spec as table.json records it: a path inside the repository (or the
+    installed package's folder) relative to it, so the file does not depend on where the
+    checkout lies."""
+    p = Path(spec)
+    if p.is_absolute():
+        try:
+            return str(p.relative_to(Path(__file__).resolve().parents[2]))
+        except ValueError:
+            pass
+    return str(spec)
+
+
 def paired_difference(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
     """Mean of ``a - b`` (episode-wise) with its two-sided 95 % Student-t interval.
 
@@ -347,7 +360,7 @@ def run_table(out: str | os.PathLike[str], policies: Mapping[str, str] | None = 
     o.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     table = compute_table(policies, scenarios, episodes, seed, progress)
-    table["policies"] = {n: str(s) for n, s in policies.items()}
+    table["policies"] = {n: portable(s) for n, s in policies.items()}
     table["command"] = command
     table["versions"] = package_versions()
     table["wall_time_s"] = round(time.perf_counter() - t0, 1)
