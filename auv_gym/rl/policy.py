@@ -97,8 +97,8 @@ def detect_algo(path: str | os.PathLike[str]) -> str:
         return "sac"
     if "clip_range" in data and "n_epochs" in data and "target_entropy" not in data:
         return "ppo"
-    module = (data.get("policy_class") or {}).get("__module__", "?") \
-        if isinstance(data.get("policy_class"), dict) else "?"
+    cls = data.get("policy_class")
+    module = cls.get("__module__", "?") if isinstance(cls, dict) else "?"
     raise ValueError(f"{path}: unsupported algorithm (policy from {module}); "
                      f"supported: {', '.join(ALGOS)}")
 
@@ -244,11 +244,12 @@ class SB3Policy:
                       ) -> np.ndarray:
         """Deterministic normalized action in [-1, 1]^6, float32; (6,) or (N, 6) like obs.
 
-        The action of ``model.predict(normalized obs, deterministic=True)`` clipped to
-        [-1, 1] (tested; the clip binds only for a model trained with an ``action_margin``,
-        where the env would clip the same way), computed without predict's per-call
-        checks: the policy's ``_predict`` under ``torch.no_grad``, unscaled for squashing
-        policies (SAC).
+        The action of ``model.predict(normalized obs, deterministic=True)`` (tested),
+        computed without predict's per-call checks: the policy's ``_predict`` under
+        ``torch.no_grad``, unscaled for squashing policies (SAC; a ``GainSACPolicy``
+        applies its gain and clip there), then clipped to [-1, 1], which binds only for
+        files saved on a widened action box (before 2026-12-15), where the env clips the
+        same way.
         """
         import torch
 
