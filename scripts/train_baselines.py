@@ -1,4 +1,4 @@
-"""Train the shipped RL policies and export them to ``baselines/models/`` (documented command).
+"""Train the shipped RL policies and export them to ``auv_gym/rl/models/`` (documented command).
 
 For each ``--algo`` (default: sac, ppo) this runs exactly
 
@@ -6,22 +6,30 @@ For each ``--algo`` (default: sac, ppo) this runs exactly
                   --out results/runs/NAME-SEED --no-progress
 
 (``--noise`` only when not paper-high; ``--hyperparams`` only when given, default
-``baselines/hyperparams/ALGO.yml``; ``NAME`` is ALGO or the stem of HP, e.g.
+``auv_gym/rl/hyperparams/ALGO.yml``; ``NAME`` is ALGO or the stem of HP, e.g.
 ``sac_centered``), then copies the run's best
 model (best deterministic evaluation) and its VecNormalize statistics to
-``baselines/models/ALGO_auvstabilize{.zip,_vecnormalize.pkl}`` with a ``.json`` beside them
-recording the seed, the commands, the package versions and the training time.
+``auv_gym/rl/models/ALGO_auvstabilize{.zip,_vecnormalize.pkl}`` with a ``.json`` beside them
+recording the seed, the commands, the package versions, the training time and the sha256
+of the model and its statistics (which the loader checks). ``--suffix`` is appended to the
+exported name: give one for any variant, or it overwrites the shipped default model.
 
 With ``--export-only`` it skips training and exports existing runs.
 
 Usage:
     .venv/bin/python scripts/train_baselines.py [--algo sac --algo ppo] [--seed 0]
-        [--hyperparams FILE] [--noise paper-high] [--export-only]
+        [--hyperparams FILE] [--noise paper-high] [--suffix _NAME] [--export-only]
 
 The shipped policies came from (see their .json):
     .venv/bin/python scripts/train_baselines.py --algo sac \
-        --hyperparams baselines/hyperparams/sac_centered.yml
+        --hyperparams auv_gym/rl/hyperparams/sac_centered.yml
     .venv/bin/python scripts/train_baselines.py --algo ppo
+    .venv/bin/python scripts/train_baselines.py --algo sac \
+        --hyperparams auv_gym/rl/hyperparams/sac_centered.yml --noise force-proportional \
+        --suffix _forceprop
+
+(then re-saved for plain ``SAC.load`` by ``scripts/migrate_models.py``; a new run is saved
+that way directly).
 """
 
 from __future__ import annotations
@@ -32,9 +40,9 @@ import sys
 from pathlib import Path
 
 from auv_gym.cli import main as cli_main
-from baselines.train import export_model
+from auv_gym.rl.train import export_model
 
-MODELS = Path(__file__).resolve().parents[1] / "baselines" / "models"
+MODELS = Path(__file__).resolve().parents[1] / "auv_gym" / "rl" / "models"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", default="paper-high")
     p.add_argument("--hyperparams", default=None,
-                   help="YAML (default baselines/hyperparams/ALGO.yml; one --algo only)")
+                   help="YAML (default auv_gym/rl/hyperparams/ALGO.yml; one --algo only)")
     p.add_argument("--suffix", default="", help="appended to the exported name")
     p.add_argument("--export-only", action="store_true")
     args = p.parse_args(argv)
@@ -68,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             if rc != 0:
                 return rc
         meta = export_model(out, MODELS / f"{algo}_auvstabilize{args.suffix}", command=cmd)
-        print(f"exported {out}/best_model.zip -> baselines/models/{algo}_auvstabilize"
+        print(f"exported {out}/best_model.zip -> auv_gym/rl/models/{algo}_auvstabilize"
               f"{args.suffix}.zip (step {meta['exported'].get('timestep')}, trained "
               f"{meta['wall_time_s']} s)")
     return 0

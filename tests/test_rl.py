@@ -20,12 +20,14 @@ import auv_gym  # noqa: F401  (registers the env)
 from auv_gym.cli import main
 from auv_gym.commands.evaluate import evaluate_policy, load_policy
 from auv_gym.rerun_log import RecordingReader
-from baselines.evaluate_table import DEFAULT_AGENTS, paired_difference, run_table
-from baselines.policy import detect_algo, load_sb3_policy
-from baselines.train import ENV_ID, linear_schedule, load_hyperparams, train
+from auv_gym.rl.evaluate_table import DEFAULT_AGENTS, paired_difference, run_table
+from auv_gym.rl.hparams import HYPERPARAMS_DIR, check_hyperparams
+from auv_gym.rl.policy import detect_algo, load_sb3_policy
+from auv_gym.rl.train import ENV_ID, linear_schedule, load_hyperparams, train
 
 TINY = {
-    "sac": {"n_timesteps": 300, "policy": "MlpPolicy", "n_envs": 2,
+    "sac": {"n_timesteps": 300, "policy": "auv_gym.rl.sb3_policies.GainSACPolicy",
+            "n_envs": 2,
             "normalize": {"norm_obs": True, "norm_reward": False},
             "eval_freq": 200, "n_eval_episodes": 2, "learning_starts": 100,
             "batch_size": 32, "buffer_size": 1000, "gradient_steps": 1,
@@ -56,9 +58,14 @@ def sac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_shipped_hyperparams_are_keyed_by_env_id():
-    for algo in ("sac", "ppo"):
-        hp = load_hyperparams(algo)
-        assert hp["n_timesteps"] > 0 and hp["policy"] == "MlpPolicy"
+    for path in sorted(HYPERPARAMS_DIR.glob("*.yml")):
+        algo = "ppo" if path.stem.startswith("ppo") else "sac"
+        hp = load_hyperparams(algo, path=path)
+        cfg = check_hyperparams(algo, hp)
+        assert cfg["n_timesteps"] > 0 and cfg["eval_freq"] > 0, path
+        # the project-only keys are outside the env id's entry (rl-zoo3 reads only that)
+        raw = yaml.safe_load(path.read_text())
+        assert not set(raw[ENV_ID]) & {"eval_freq", "n_eval_episodes", "action_margin"}
     with pytest.raises(ValueError, match="algo"):
         load_hyperparams("dqn")
     with pytest.raises(ValueError, match="no entry"):
@@ -95,9 +102,11 @@ def test_saved_model_round_trip_gives_the_same_actions(tmp_path: Path):
     assert detect_algo(res.last_model) == "sac"
     obs = np.random.default_rng(0).uniform(-0.5, 0.5, (64, 6)).astype(np.float32)
     expected, _ = res.model.predict(res.vec_normalize.normalize_obs(obs), deterministic=True)
-    # the agent's box is widened by action_margin = 0.1; the env (and the policy) clip
-    np.testing.assert_array_equal(res.model.action_space.high, np.full(6, 1.1, np.float32))
-    expected = np.clip(expected, -1.0, 1.0)
+    # trained on the box widened by action_margin = 0.1, saved on the env's box with the
+    # margin as the policy's action_gain: predict stays in [-1, 1]
+    np.testing.assert_array_equal(res.model.action_space.high, np.ones(6, np.float32))
+    assert res.model.policy.action_gain == pytest.approx(1.1)
+    assert np.abs(expected).max() <= 1.0
     np.testing.assert_array_equal(policy.select_action(obs), expected)
     # one observation at a time, as the evaluation loop calls it
     np.testing.assert_allclose(policy.select_action(obs[5]), expected[5], atol=1e-6)
@@ -123,7 +132,7 @@ def test_linear_schedule_and_bad_hyperparams(tmp_path: Path):
 def test_centered_sac_policy_acts_zero_at_rest(tmp_path: Path):
     """CenteredSACPolicy: deterministic action exactly 0 at the rest observation (after
     training, whatever the weights), not elsewhere; and it saves and loads."""
-    hp = {**TINY["sac"], "policy": "baselines.sb3_policies:CenteredSACPolicy",
+    hp = {**TINY["sac"], "policy": "auv_gym.rl.sb3_policies:CenteredSACPolicy",
           "eval_freq": 0}
     for normalize in (False, {"norm_obs": True}):
         out = tmp_path / f"run-{bool(normalize)}"
@@ -148,7 +157,7 @@ def _params(model) -> dict[str, torch.Tensor]:
 def test_sac_training_is_reproducible_for_a_seed(tmp_path: Path):
     """Two tiny SAC runs (centered actor, VecNormalize, action margin, lr schedule, with
     gradient steps) from the same seed give bitwise equal weights and statistics."""
-    hp = {**TINY["sac"], "policy": "baselines.sb3_policies:CenteredSACPolicy",
+    hp = {**TINY["sac"], "policy": "auv_gym.rl.sb3_policies:CenteredSACPolicy",
           "eval_freq": 0}
     runs = [train("sac", seed=4, out=tmp_path / f"run{k}", hyperparams=hp, progress=False,
                   log_curves=False) for k in range(2)]
@@ -203,7 +212,7 @@ SHIPPED = DEFAULT_AGENTS["sac"]
 def test_shipped_sac_policy_clearly_beats_the_zero_action():
     """On 5 episodes (seeds 0-4, the same for both policies) the shipped SAC policy's cost
     is below a tenth of the zero action's on every episode. Measured on seeds 0-99
-    (baselines/eval/table.md): mean return -595.8 for the zero action (the vehicle keeps
+    (auv_gym/rl/eval/table.md): mean return -595.8 for the zero action (the vehicle keeps
     tumbling for 30 s), -14.51 for LQR, -14.98 for the shipped SAC (3.3 % below LQR): a
     cost ratio of about 0.025, so 0.1 leaves a wide margin and still fails for any policy
     that does not stabilize the vehicle (a SAC run of only 4,000 steps scored about -75)."""
@@ -271,3 +280,133 @@ def test_table_cells_equal_auv_gym_evaluate(tmp_path: Path, capsys: pytest.Captu
     x0 = [rec.scalars(f"policy/{n}/state/v/vx", timeline="sim_time")[1][0]
           for n in ("zero", "lqr")]
     assert x0[0] == x0[1]
+
+
+# ----- hyperparameter mistakes and staged outputs (issue 9) -------------------------------
+_BASE = {"n_timesteps": 300, "policy": "MlpPolicy", "n_envs": 2, "learning_starts": 100,
+         "batch_size": 32, "buffer_size": 1000, "policy_kwargs": {"net_arch": [16]}}
+
+
+@pytest.mark.parametrize(("text", "key"), [
+    ("AUVStabilize-v0: {n_timesteps: [1, 2", "not valid YAML"),
+    ({"foo": 1}, "foo"),
+    ({"batch_size": "big"}, "batch_size"),
+    ({"n_envs": -3}, "n_envs"),
+    ({"gamma": 2}, "gamma"),
+    ({"learning_rate": "cos_0.1"}, "learning_rate"),
+    ({"train_freq": [1, "hour"]}, "train_freq"),
+    ({"normalize": {"norm_obs": 1}}, "normalize.norm_obs"),
+    ({"normalize": {"clip": 5}}, "normalize.clip"),
+    ({"policy_kwargs": "dict(activation_fn=nn.Evil)"}, "activation_fn"),
+    ({"policy_kwargs": "dict(net_arch=__import__('os').system('touch PWNED'))"},
+     "policy_kwargs.net_arch"),
+    ({"policy": "os.system"}, "policy"),
+    ({"policy": "no_such_module.Policy"}, "policy"),
+    ({"env_wrapper": "gymnasium.wrappers.TimeLimit"}, "env_wrapper"),
+    ({"auv-gym": {"eval_frq": 5}}, "eval_frq"),
+    ({"auv-gym": {"action_margin": 0.1}}, "action_margin"),  # needs a GainSACPolicy
+    ({"auv-gym": {"n_eval_episodes": 0}}, "n_eval_episodes"),
+    ({"ent_coef": "auto_x"}, "ent_coef"),
+    ({"target_entropy": [1]}, "target_entropy"),
+])
+def test_every_hyperparams_mistake_is_one_line_naming_the_key(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+        text: object, key: str):
+    monkeypatch.chdir(tmp_path)
+    hp = tmp_path / "hp.yml"
+    if isinstance(text, str):
+        hp.write_text(text)
+    else:
+        entry, project = dict(_BASE), {}
+        for k, v in text.items():
+            if k == "auv-gym":
+                project = v
+            else:
+                entry[k] = v
+        doc = {ENV_ID: entry, **({"auv-gym": {ENV_ID: project}} if project else {})}
+        hp.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "new" / "run"
+    rc = main(["train", "--algo", "sac", "--out", str(out), "--hyperparams", str(hp),
+               "--no-progress", "--no-rerun"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2, err
+    assert "--hyperparams" in err and key in err and "\n" not in err, err
+    assert not (tmp_path / "new").exists()  # no folder, empty or not
+    assert not (tmp_path / "PWNED").exists() and not Path("results").exists()
+
+
+def test_the_algorithms_own_refusals_are_hyperparams_errors(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    hp = tmp_path / "hp.yml"
+    hp.write_text(yaml.safe_dump({ENV_ID: {**TINY["ppo"], "n_steps": 1, "n_envs": 1}}))
+    rc = main(["train", "--algo", "ppo", "--out", str(tmp_path / "new" / "run"),
+               "--hyperparams", str(hp), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "PPO refused them" in err and "\n" not in err, err
+    assert not (tmp_path / "new").exists()
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_failed_run_keeps_the_previous_outputs(tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch):
+    from stable_baselines3 import PPO
+
+    from auv_gym.rl.policy import sha256
+
+    out = tmp_path / "run"
+    res = train("ppo", seed=5, out=out, hyperparams=TINY["ppo"], progress=False,
+                log_curves=False)
+    before = _snapshot(out)
+    meta = json.loads(before["metadata.json"])
+    # metadata.json describes exactly the files beside it, with the models' hashes
+    assert sorted(meta["files"]) == sorted(k for k in before if not k.startswith("."))
+    entry = meta["models"]["last_model.zip"]
+    assert entry["sha256"] == sha256(res.last_model)
+    assert entry["vecnormalize_sha256"] == sha256(out / entry["vecnormalize"])
+    assert "best_model.zip" not in meta["models"]  # no evaluation ran: no best model
+
+    for exc in (RuntimeError("the disk is on fire"), KeyboardInterrupt()):
+        def learn(self, *args, exc=exc, **kwargs):
+            (Path(self.tensorboard_log or out.parent) / "junk").touch()
+            raise exc
+
+        monkeypatch.setattr(PPO, "learn", learn)
+        with pytest.raises(type(exc)):
+            train("ppo", seed=6, out=out, hyperparams=TINY["ppo"], progress=False,
+                  log_curves=False)
+        assert _snapshot(out) == before  # the previous run, byte for byte
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name != "junk") == ["run"]
+    monkeypatch.undo()
+    # a run that finishes replaces the old outputs whole
+    train("ppo", seed=6, out=out, hyperparams=TINY["ppo"], progress=False, log_curves=False)
+    assert json.loads((out / "metadata.json").read_text())["seed"] == 6
+    assert load_sb3_policy(out / "last_model.zip").vecnormalize is not None
+
+
+def test_train_refuses_a_foreign_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("do not delete")
+    rc = main(["train", "--algo", "ppo", "--out", str(mine), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "--out" in err and "\n" not in err
+    assert (mine / "thesis.tex").read_text() == "do not delete"
+
+
+def test_rerunning_the_table_rewrites_no_committed_byte(tmp_path: Path):
+    """table.json / table.md / table.png of two runs are byte-identical (no wall times,
+    10-digit floats); the returned table still has the wall times, for the progress line."""
+    runs = []
+    for k in range(2):
+        table = run_table(tmp_path / f"t{k}", {"zero": "zero", "lqr": "lqr"},
+                          {"default": "paper-high"}, episodes=2, seed=3, command="cmd",
+                          progress=False)
+        assert table["wall_time_s"] >= 0
+        runs.append({n: (tmp_path / f"t{k}" / n).read_bytes()
+                     for n in ("table.json", "table.md", "table.png")})
+    assert runs[0] == runs[1]
+    assert b"wall_time_s" not in runs[0]["table.json"]
