@@ -9,16 +9,16 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import itertools
 import json
-import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from auv_gym import validation as V
 
 #: Subcommand modules under auv_gym.commands, in --help order.
 COMMANDS = ("predict", "simulate", "derive", "paper", "view", "evaluate", "train", "bench")
@@ -35,94 +35,123 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
+def option(name: str, check: Callable[..., Any], *args: Any, **kwargs: Any,
+           ) -> Callable[[str], Any]:
+    """An argparse ``type=`` function: ``check(name, text, *args, **kwargs)`` from
+    :mod:`auv_gym.validation`, its ValueError/TypeError turned into a UsageError that names
+    the option ``name`` (one line, exit status 2)."""
+
+    def parse(text: str) -> Any:
+        try:
+            return check(name, text, *args, **kwargs)
+        except (TypeError, ValueError) as e:
+            raise UsageError(str(e)) from None
+
+    parse.__name__ = name.lstrip("-").replace("-", "_")
+    return parse
+
+
+def _usage(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+    try:
+        return fn(*args, **kwargs)
+    except (TypeError, ValueError) as e:
+        raise UsageError(str(e)) from None
+
+
 def float_list(option: str, text: str, count: int | None = None) -> list[float]:
     """Parse 'a,b,c' into finite floats; ``count`` enforces how many. Names ``option``."""
-    parts = [p.strip() for p in str(text).split(",")]
-    if any(p == "" for p in parts):
-        raise UsageError(f"{option}: empty entry in {text!r}")
-    try:
-        vals = [float(p) for p in parts]
-    except ValueError:
-        raise UsageError(f"{option}: not a list of numbers: {text!r}") from None
-    if count is not None and len(vals) != count:
-        raise UsageError(f"{option}: expected {count} comma-separated numbers, got {len(vals)}")
-    if not all(math.isfinite(v) for v in vals):
-        raise UsageError(f"{option}: numbers must be finite, got {text!r}")
-    return vals
+    return _usage(V.parse_floats, option, str(text), count)
 
 
 def times_list(option: str, text: str) -> list[float]:
     """Parse output times: finite, >= 0, non-decreasing."""
-    vals = float_list(option, text)
-    if any(v < 0 for v in vals):
-        raise UsageError(f"{option}: times must be >= 0, got {text!r}")
-    if any(b < a for a, b in itertools.pairwise(vals)):
-        raise UsageError(f"{option}: times must be in non-decreasing order, got {text!r}")
+    return _usage(V.parse_times, option, str(text))
+
+
+def _positive_number(name: str, text: str) -> float:
+    return V.positive(name, V.parse_float(name, text))
+
+
+def _positive_numbers(name: str, text: str, n: int) -> list[float]:
+    vals = V.parse_floats(name, text, n)
+    if any(v <= 0 for v in vals):
+        raise ValueError(f"{name}: must be > 0, got {text}")
     return vals
+
+
+def _gamma(name: str, text: str) -> Any:
+    from auv_gym.noise import NOISE_PRESETS, AdditiveNoise
+
+    if text in ("paper-low", "paper-high"):
+        return NOISE_PRESETS[text]
+    try:
+        gamma = V.parse_floats(name, text, 6)
+    except ValueError:
+        raise ValueError(f"{name}: expected paper-low, paper-high or 6 comma-separated "
+                         f"numbers, got {text!r}") from None
+    if any(v < 0 for v in gamma):
+        raise ValueError(f"{name}: noise intensities must be >= 0, got {text}")
+    return AdditiveNoise(tuple(gamma))
+
+
+#: The model options (SPEC §5): dest -> (option, argparse type).
+MODEL_OPTIONS: dict[str, tuple[str, Callable[[str], Any]]] = {
+    "mass": ("--mass", option("--mass", _positive_number)),
+    "inertia": ("--inertia", option("--inertia", _positive_numbers, 3)),
+    "x0": ("--x0", option("--x0", V.parse_floats, 6)),
+    "force": ("--force", option("--force", V.parse_floats, 6)),
+    "gamma": ("--gamma", option("--gamma", _gamma)),
+}
 
 
 def add_model_options(p: argparse.ArgumentParser) -> None:
     """The model options shared by ``predict`` and ``simulate`` (SPEC §5)."""
+    t = {k: v[1] for k, v in MODEL_OPTIONS.items()}
     g = p.add_argument_group("model (defaults: the paper's vehicle, SPEC §1)")
-    g.add_argument("--mass", default="123.8", metavar="M", help="mass in kg (default 123.8)")
+    g.add_argument("--mass", default="123.8", metavar="M", type=t["mass"],
+                   help="mass in kg (default 123.8)")
     g.add_argument("--inertia", default="5.46,5.29,5.72", metavar="IX,IY,IZ",
+                   type=t["inertia"],
                    help="principal inertias in kg·m² (default 5.46,5.29,5.72)")
     g.add_argument("--x0", default="0.03,0.04,0.045,0.252,-0.189,0.147", metavar="v1,..,v6",
+                   type=t["x0"],
                    help="initial state vx,vy,vz (m/s), p,q,r (rad/s) (default: the paper's)")
-    g.add_argument("--force", default="0,0,0,0,0,0", metavar="X,Y,Z,K,M,N",
+    g.add_argument("--force", default="0,0,0,0,0,0", metavar="X,Y,Z,K,M,N", type=t["force"],
                    help="constant forces (N) and moments (N·m) (default 0: the paper "
                         "does not state its forces)")
     g.add_argument("--gamma", default="paper-low", metavar="paper-low|paper-high|g1,..,g6",
+                   type=t["gamma"],
                    help="additive noise intensities b = diag(g) (default paper-low, eq. 9)")
 
 
 def model_from_args(args: argparse.Namespace) -> dict[str, Any]:
-    """Validate the model options into library objects; UsageError names the option."""
-    from auv_gym.dynamics import VehicleParams
-    from auv_gym.noise import NOISE_PRESETS, AdditiveNoise
+    """The model options as library objects; UsageError names the option.
 
-    (mass,) = float_list("--mass", args.mass, 1)
-    inertia = float_list("--inertia", args.inertia, 3)
-    if mass <= 0:
-        raise UsageError(f"--mass: must be > 0, got {mass}")
-    if any(i <= 0 for i in inertia):
-        raise UsageError(f"--inertia: inertias must be > 0, got {args.inertia}")
+    Values still in text form (a Namespace not made by :func:`add_model_options`' parser)
+    are parsed here the same way.
+    """
+    from auv_gym.dynamics import VehicleParams
+
+    vals = {}
+    for dest, (_, parse) in MODEL_OPTIONS.items():
+        v = getattr(args, dest)
+        vals[dest] = parse(v) if isinstance(v, str) else v
     try:
-        params = VehicleParams(mass, *inertia)
+        params = VehicleParams(vals["mass"], *vals["inertia"])
     except ValueError as e:
         raise UsageError(f"--inertia: {e}") from None
-    x0 = np.array(float_list("--x0", args.x0, 6))
-    tau = np.array(float_list("--force", args.force, 6))
-    if args.gamma in ("paper-low", "paper-high"):
-        noise = NOISE_PRESETS[args.gamma]
-    else:
-        try:
-            gamma = float_list("--gamma", args.gamma, 6)
-        except UsageError:
-            raise UsageError(
-                f"--gamma: expected paper-low, paper-high or 6 comma-separated numbers, "
-                f"got {args.gamma!r}") from None
-        if any(v < 0 for v in gamma):
-            raise UsageError(f"--gamma: noise intensities must be >= 0, got {args.gamma}")
-        noise = AdditiveNoise(tuple(gamma))
-    return {"params": params, "x0": x0, "tau": tau, "noise": noise}
+    return {"params": params, "x0": np.array(vals["x0"], dtype=np.float64),
+            "tau": np.array(vals["force"], dtype=np.float64), "noise": vals["gamma"]}
 
 
 def positive_int(option: str, text: str, minimum: int = 1) -> int:
-    try:
-        v = int(text)
-    except (TypeError, ValueError):
-        raise UsageError(f"{option}: expected an integer, got {text!r}") from None
-    if v < minimum:
-        raise UsageError(f"{option}: must be >= {minimum}, got {v}")
-    return v
+    """Parse a decimal integer >= ``minimum`` (the commands' integer options)."""
+    return _usage(V.parse_int, option, str(text), minimum)
 
 
 def positive_float(option: str, text: str) -> float:
-    (v,) = float_list(option, text, 1)
-    if v <= 0:
-        raise UsageError(f"{option}: must be > 0, got {v}")
-    return v
+    """Parse one finite number > 0."""
+    return _usage(V.positive, option, _usage(V.parse_float, option, str(text)))
 
 
 def check_creatable(option: str, text: str, folder: Path) -> None:
@@ -196,6 +225,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except BrokenPipeError:
         return 1
+    except KeyboardInterrupt:
+        # Outputs are staged under temporary names: nothing partial has a final name.
+        print("interrupted (Ctrl-C): stopped; no output was written under its final name",
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

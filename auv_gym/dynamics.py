@@ -10,11 +10,12 @@ The module knows nothing of noise, integrators, rewards or spaces.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+
+from auv_gym.validation import positive, states
 
 Array = npt.NDArray[np.float64]
 
@@ -26,15 +27,7 @@ INPUT_UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
 
 
 def _finite_positive(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v}")
-    if v <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {v}")
-    return v
+    return positive(name, value)
 
 
 @dataclass(frozen=True)
@@ -106,10 +99,7 @@ def vehicle_preset(name: str) -> VehicleParams:
 
 def as_state(x: npt.ArrayLike, name: str = "x") -> Array:
     """Convert to a float64 array with last axis 6, or raise naming ``name``."""
-    arr = np.asarray(x, dtype=np.float64)
-    if arr.ndim == 0 or arr.shape[-1] != STATE_DIM:
-        raise ValueError(f"{name} must have last axis of length 6, got shape {arr.shape}")
-    return arr
+    return states(name, x)
 
 
 def drift(x: npt.ArrayLike, tau: npt.ArrayLike, params: VehicleParams) -> Array:

@@ -24,8 +24,6 @@ here because tau is constant.
 
 from __future__ import annotations
 
-import math
-import numbers
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from auv_gym import validation as V
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift
 from auv_gym.noise import NoiseModel
 
@@ -128,61 +127,22 @@ class SimulationResult:
 
 
 def _check_int(name: str, value: object, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    v = int(value)  # type: ignore[call-overload]
-    if v < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {v}")
-    return v
+    return V.integer(name, value, minimum)
 
 
 def _check_dt(dt: object) -> float:
-    if isinstance(dt, bool) or not isinstance(dt, numbers.Real):
-        raise ValueError(f"dt must be a number, got {dt!r}")
-    v = float(dt)
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f"dt must be finite and > 0, got {v}")
-    return v
+    return V.positive("dt", dt)
 
 
 def check_times(times: npt.ArrayLike) -> Array:
     """Output times as a 1-D float64 array: finite, >= 0, non-decreasing (a scalar is one
     time); ValueError naming ``times`` otherwise. Shared by the SDE drivers and the moment
     predictor."""
-    try:
-        t = np.asarray(times, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"times must be a sequence of numbers, got {times!r}") from None
-    if t.ndim == 0:
-        t = t.reshape(1)
-    if t.ndim != 1 or t.size == 0:
-        raise ValueError(f"times must be a non-empty 1-D sequence, got shape {t.shape}")
-    if not np.all(np.isfinite(t)):
-        raise ValueError(f"times must be finite, got {t.tolist()}")
-    if np.any(t < 0):
-        raise ValueError(f"times must be >= 0, got min {t.min()}")
-    if np.any(np.diff(t) < 0):
-        raise ValueError("times must be sorted in non-decreasing order")
-    return t
-
-
-def _check_vec6(name: str, value: npt.ArrayLike) -> Array:
-    try:
-        v = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 6 numbers, got {value!r}") from None
-    if v.shape != (STATE_DIM,):
-        raise ValueError(f"{name} must have shape (6,), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be finite, got {v.tolist()}")
-    return v
+    return V.times("times", times)
 
 
 def _check_x0(x0: npt.ArrayLike, n_paths: int) -> Array:
-    try:
-        x = np.asarray(x0, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"x0 must be an array of numbers, got {x0!r}") from None
+    x = V.array("x0", x0, finite=False)
     if x.shape == (STATE_DIM,):
         x = x.reshape(1, STATE_DIM)
     elif x.shape != (n_paths, STATE_DIM):
@@ -191,12 +151,6 @@ def _check_x0(x0: npt.ArrayLike, n_paths: int) -> Array:
     if not np.all(np.isfinite(x)):
         raise ValueError("x0 must be finite")
     return np.ascontiguousarray(x)
-
-
-def _check_choice(name: str, value: object, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
-    return str(value)
 
 
 def _entropy(seed: object) -> int:
@@ -253,10 +207,10 @@ def _problem(params: VehicleParams, noise: NoiseModel, x0: npt.ArrayLike, tau: n
         raise ValueError(f"params must be a VehicleParams, got {params!r}")
     n = _check_int("n_paths", n_paths, min_paths)
     step = _check_dt(dt)
-    sch = _check_choice("scheme", scheme, SCHEMES)
-    be = _check_choice("backend", backend, BACKENDS)
+    sch = V.choice("scheme", scheme, SCHEMES)
+    be = V.choice("backend", backend, BACKENDS)
     t = check_times(times)
-    tau_arr = _check_vec6("tau", tau)
+    tau_arr = V.vec6("tau", tau)
     x = _check_x0(x0, n)
     g = _noise_diag(noise, tau_arr, params)
     nsteps, hlast = step_schedule(t, step)
@@ -496,25 +450,21 @@ def propagate(
         ValueError: bad input, naming the parameter.
         FloatingPointError: the states became non-finite (dt far too large).
     """
-    xs = np.asarray(x, dtype=np.float64)
-    if xs.ndim == 0 or xs.shape[-1] != STATE_DIM:
-        raise ValueError(f"x must have last axis of length 6, got shape {xs.shape}")
-    if isinstance(duration, bool) or not isinstance(duration, numbers.Real) or not (
-            math.isfinite(float(duration)) and float(duration) >= 0.0):
-        raise ValueError(f"duration must be finite and >= 0, got {duration!r}")
+    xs = V.states("x", x)
+    length = V.positive("duration", duration, strict=False)
     step = _check_dt(dt)
-    sch = _check_choice("scheme", scheme, SCHEMES)
+    sch = V.choice("scheme", scheme, SCHEMES)
     if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy Generator, got {rng!r}")
-    tau_a = np.asarray(tau, dtype=np.float64)
-    g_a = np.asarray(g, dtype=np.float64)
+        raise V.InputTypeError(f"rng must be a numpy Generator, got {rng!r}")
+    tau_a = V.array("tau", tau)
+    g_a = V.array("g", g)
     try:
         shape = np.broadcast_shapes(xs.shape, tau_a.shape, g_a.shape)
     except ValueError:
         raise ValueError(f"tau {tau_a.shape} and g {g_a.shape} must broadcast to x "
                          f"{xs.shape}") from None
     xs = np.array(np.broadcast_to(xs, shape))
-    (n,), (hlast,) = step_schedule(np.array([float(duration)]), step)
+    (n,), (hlast,) = step_schedule(np.array([length]), step)
     with np.errstate(over="ignore", invalid="ignore"):
         out = _advance_numpy(xs, tau_a, g_a, int(n), step, float(hlast), params, rng, sch)
     if not np.all(np.isfinite(out)):

@@ -59,6 +59,7 @@ import numpy.typing as npt
 from numba import njit
 from scipy.integrate import solve_ivp
 
+from auv_gym import validation as V
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift, hessian, jacobian
 from auv_gym.integrators import check_times
 from auv_gym.noise import NoiseModel, diffusion_cov
@@ -356,39 +357,16 @@ class _TooManySteps(Exception):
 
 
 def _check_state(x: npt.ArrayLike, name: str) -> Array:
-    arr = np.asarray(x, dtype=np.float64)
-    if arr.shape != (STATE_DIM,):
-        raise ValueError(f"{name} must have shape (6,), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
+    return V.vec6(name, x)
 
 
 def _check_cov(P: npt.ArrayLike, name: str, batch_shape: tuple[int, ...] = ()) -> Array:
-    arr = np.asarray(P, dtype=np.float64)
-    want = (*batch_shape, STATE_DIM, STATE_DIM)
-    if arr.shape != want:
-        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite")
-    scale = max(1.0, float(np.max(np.abs(arr)))) if arr.size else 1.0
-    asym = float(np.max(np.abs(arr - np.swapaxes(arr, -1, -2)))) if arr.size else 0.0
-    if asym > 1e-12 * scale:
-        raise ValueError(f"{name} must be symmetric (max |P - Pᵀ| = {asym:.3g})")
-    arr = 0.5 * (arr + np.swapaxes(arr, -1, -2))
-    if arr.size:
-        lam = float(np.min(np.linalg.eigvalsh(arr)))
-        if lam < -1e-12 * scale:
-            raise ValueError(
-                f"{name} must be positive semi-definite (smallest eigenvalue {lam:.3g})"
-            )
-    return arr
+    return V.psd(name, P, STATE_DIM, batch_shape)
 
 
 def _check_tolerances(rtol: float, atol: float) -> None:
-    for name, v in (("rtol", rtol), ("atol", atol)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    V.positive("rtol", rtol)
+    V.positive("atol", atol)
 
 
 def predict(
@@ -539,14 +517,8 @@ def propagate_moments(
     if P.shape != (*mean.shape, STATE_DIM):
         raise ValueError(f"P must have shape {(*mean.shape, STATE_DIM)}, got {P.shape}")
     tau = np.asarray(tau, dtype=np.float64)
-    try:
-        duration = float(duration)
-    except (TypeError, ValueError):
-        raise ValueError(f"duration must be a number, got {duration!r}") from None
-    if not (math.isfinite(duration) and duration >= 0):
-        raise ValueError(f"duration must be finite and >= 0, got {duration}")
-    if not (math.isfinite(max_step) and max_step > 0):
-        raise ValueError(f"max_step must be finite and > 0, got {max_step}")
+    duration = V.positive("duration", duration, strict=False)
+    max_step = V.positive("max_step", max_step)
     if not (np.isfinite(mean).all() and np.isfinite(P).all()):
         raise ValueError("mean and P must be finite")
     if duration == 0.0:

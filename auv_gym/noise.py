@@ -9,26 +9,20 @@ whenever ``tau`` is held constant over a step.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from auv_gym import validation as V
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
 
 
 def _gamma_tuple(name: str, values: npt.ArrayLike) -> tuple[float, ...]:
-    try:
-        arr = np.asarray(values, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 6 numbers, got {values!r}") from None
+    arr = V.array(name, values, finite=False).reshape(-1)
     if arr.shape != (STATE_DIM,):
         raise ValueError(f"{name} must be 6 numbers, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    if np.any(arr < 0):
-        raise ValueError(f"{name} must be >= 0 (a noise intensity), got {arr.tolist()}")
+    arr = V.nonnegative_vec(name, arr, STATE_DIM)
     return tuple(float(v) for v in arr)
 
 
@@ -54,8 +48,7 @@ class AdditiveNoise:
 
     def scaled(self, factor: float) -> AdditiveNoise:
         """The same noise with every intensity multiplied by ``factor``."""
-        if not (math.isfinite(factor) and factor >= 0):
-            raise ValueError(f"noise scale factor must be finite and >= 0, got {factor}")
+        factor = V.positive("noise scale factor", factor, strict=False)
         return AdditiveNoise(tuple(factor * g for g in self.gamma))
 
 

@@ -16,7 +16,8 @@ from typing import Any
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from auv_gym.cli import add_model_options
+    from auv_gym import validation as V
+    from auv_gym.cli import add_model_options, option
 
     p = sub.add_parser(
         "predict",
@@ -31,6 +32,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_model_options(p)
     p.add_argument("--times", required=True, metavar="T1,T2,..",
+                   type=option("--times", V.parse_times),
                    help="output times in s (>= 0, non-decreasing)")
     p.add_argument("--json", action="store_true",
                    help='print one JSON object {"times": [..], "mean": [[6]..], '
@@ -42,13 +44,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auv_gym.cli import model_from_args, moments_table, print_json, times_list
+    from auv_gym.cli import model_from_args, moments_table, print_json
     from auv_gym.commands._rerun import rerun_path
     from auv_gym.moments import predict
 
     rerun = rerun_path("--rerun", args.rerun)
     model = model_from_args(args)
-    times = times_list("--times", args.times)
+    times = args.times
     try:
         sol = predict(model["params"], model["noise"], model["x0"], model["tau"], times)
         if rerun is not None:

@@ -27,12 +27,29 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from auv_gym import validation as V
+
 if TYPE_CHECKING:
     from auv_gym.integrators import SimulationResult
 
 
+def _paths(name: str, text: str) -> int:
+    try:
+        n = V.parse_int(name, text)
+    except ValueError as e:
+        raise ValueError(f"{e} (need at least 2 paths for a covariance)") from None
+    if n < 2:
+        raise ValueError(f"{name}: must be >= 2: the unbiased covariance of one path is "
+                         f"undefined, got {n}")
+    return n
+
+
+def _dt(name: str, text: str) -> float:
+    return V.positive(name, V.parse_float(name, text))
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from auv_gym.cli import add_model_options
+    from auv_gym.cli import add_model_options, option
 
     p = sub.add_parser(
         "simulate",
@@ -49,17 +66,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_model_options(p)
     g = p.add_argument_group("simulation")
-    g.add_argument("--paths", required=True, metavar="N",
+    g.add_argument("--paths", required=True, metavar="N", type=option("--paths", _paths),
                    help="number of sample paths (>= 2: the covariance needs two)")
     g.add_argument("--times", required=True, metavar="T1,T2,..",
+                   type=option("--times", V.parse_times),
                    help="output times in s (>= 0, non-decreasing)")
-    g.add_argument("--dt", default="0.01", metavar="DT",
+    g.add_argument("--dt", default="0.01", metavar="DT", type=option("--dt", _dt),
                    help="integration step in s (default 0.01)")
     g.add_argument("--scheme", default="em", choices=("em", "sra"),
                    help="em: Euler–Maruyama (strong order 1 here); sra: Rößler SRA1 "
                         "(strong order 1.5 for additive noise, weak bias O(dt²)) "
                         "(default em)")
     g.add_argument("--seed", default=None, metavar="S",
+                   type=option("--seed", V.parse_int, 0),
                    help="integer >= 0 for a reproducible run (default: fresh entropy, "
                         "shown in the table's title)")
     g.add_argument("--backend", default="numba", choices=("numba", "numpy"),
@@ -76,36 +95,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_rerun_option(r, "the Monte Carlo mean ± 3σ, sample paths, the predictor's mean ± 3σ "
                         "and the noise-free trajectory")
     r.add_argument("--rerun-paths", default="5", metavar="K",
+                   type=option("--rerun-paths", V.parse_int, 0),
                    help="sample paths in the recording, >= 0 (default 5)")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from auv_gym.cli import (
-        UsageError,
-        model_from_args,
-        moments_table,
-        positive_float,
-        positive_int,
-        print_json,
-        times_list,
-    )
+    from auv_gym.cli import UsageError, model_from_args, moments_table, print_json
     from auv_gym.commands._rerun import rerun_path
     from auv_gym.integrators import simulate
 
     rerun = rerun_path("--rerun", args.rerun)
-    n_show = positive_int("--rerun-paths", args.rerun_paths, minimum=0)
+    n_show = args.rerun_paths
     model = model_from_args(args)
-    times = times_list("--times", args.times)
-    try:
-        paths = positive_int("--paths", args.paths, minimum=1)
-    except UsageError as e:
-        raise UsageError(f"{e} (need at least 2 paths for a covariance)") from None
-    if paths < 2:
-        raise UsageError("--paths: must be >= 2: the unbiased covariance of one path is "
-                         f"undefined, got {paths}")
-    dt = positive_float("--dt", args.dt)
-    seed = None if args.seed is None else positive_int("--seed", args.seed, minimum=0)
+    times, paths, dt, seed = args.times, args.paths, args.dt, args.seed
     progress = bool(args.progress or sys.stderr.isatty())
     try:
         res = simulate(model["params"], model["noise"], model["x0"], model["tau"], times,
