@@ -24,7 +24,10 @@ here because tau is constant.
 
 from __future__ import annotations
 
+import math
+import os
 import sys
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -175,10 +178,23 @@ def step_schedule(times: Array, dt: float) -> tuple[npt.NDArray[np.int64], Array
         (nsteps, hlast): interval k (from times[k-1], or 0, to times[k]) is nsteps[k]
         steps, nsteps[k] - 1 of ``dt`` and a last one of hlast[k] in (0, dt] that lands
         on times[k]; an interval of length 0 has nsteps[k] = 0.
+
+    Raises:
+        ValueError: naming ``dt``, when the steps would number more than
+            :data:`auv_gym.validation.MAX_STEPS` in all (an int64 count would overflow, or
+            a step below float64 resolution would round to no step at all).
     """
     starts = np.concatenate([[0.0], times[:-1]])
     lengths = times - starts
-    nsteps = np.ceil(lengths / dt - _GRID_TOL).astype(np.int64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        ratio = lengths / dt
+    total = float(np.sum(ratio)) if ratio.size else 0.0
+    if not math.isfinite(total) or total > V.MAX_STEPS:
+        raise ValueError(
+            f"dt = {dt:g} s up to t = {float(times[-1]):g} s means {total:.3g} steps per "
+            f"path, more than the {V.MAX_STEPS:.0e} any run can take (a step count that "
+            "large overflows or never ends); use a larger dt or shorter times")
+    nsteps = np.ceil(ratio - _GRID_TOL).astype(np.int64)
     nsteps = np.maximum(nsteps, 0)
     hlast = np.where(nsteps > 0, lengths - (nsteps - 1) * dt, 0.0)
     return nsteps, hlast
@@ -213,8 +229,194 @@ def _problem(params: VehicleParams, noise: NoiseModel, x0: npt.ArrayLike, tau: n
     tau_arr = V.vec6("tau", tau)
     x = _check_x0(x0, n)
     g = _noise_diag(noise, tau_arr, params)
-    nsteps, hlast = step_schedule(t, step)
+    try:
+        nsteps, hlast = step_schedule(t, step)
+    except ValueError as e:
+        raise ValueError(str(e)) from None
+    check_fits(estimate_work(t, step, n, sch, be, record=min_paths == 1))
+    check_stable(params, x, tau_arr, g, t, step, sch)
     return _Problem(x, tau_arr, g, t, nsteps, hlast, n, step, sch, be, _entropy(seed), params)
+
+
+# --------------------------------------------------------------------------------------
+# Refusing before running: work, memory, stability
+# --------------------------------------------------------------------------------------
+#: Path-steps per second used for time estimates: about half of what the fast path makes
+#: on 2 cores here (1.0e8 EM, 0.5e8 SRA1; numpy about a tenth), so estimates err long.
+RATES = {("numba", "em"): 5e7, ("numba", "sra"): 2.5e7,
+         ("numpy", "em"): 5e6, ("numpy", "sra"): 2.5e6}
+#: Path-steps per numba kernel call (about 0.1-0.3 s): the granularity at which a run
+#: checks for Ctrl-C and moves its progress bar.
+WORK_PER_CALL = 2**24
+#: log of the largest inflation of E|v|² a step may cause over a run before the run is
+#: refused as numerically unstable (a factor 10), and before it is warned about (1.5).
+UNSTABLE_LOG_GROWTH = math.log(10.0)
+WARN_LOG_GROWTH = math.log(1.5)
+
+
+class NumericalWarning(UserWarning):
+    """A run that is allowed but whose discretization error is large (the limit is said)."""
+
+
+class UnstableStepError(FloatingPointError):
+    """A step too large for the state's rates: refused before running (names dt)."""
+
+
+class TooLargeError(ValueError):
+    """A request that cannot fit in memory: refused before running, with the estimate."""
+
+
+@dataclass(frozen=True)
+class WorkEstimate:
+    """What a run will cost, estimated before it starts.
+
+    Attributes:
+        steps: integration steps per path.
+        path_steps: steps times paths.
+        memory_bytes: peak memory of the driver's arrays (not counting the interpreter).
+        seconds: expected wall time at :data:`RATES` (conservative).
+    """
+
+    steps: int
+    path_steps: int
+    memory_bytes: int
+    seconds: float
+
+    def describe(self) -> str:
+        return (f"{self.path_steps:.3g} path-steps, about {_duration(self.seconds)} and "
+                f"{_size(self.memory_bytes)} of memory")
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} PB"  # pragma: no cover
+
+
+def _duration(sec: float) -> str:
+    for unit, length in (("years", 3.15576e7), ("days", 86400.0), ("h", 3600.0),
+                         ("min", 60.0)):
+        if sec >= length:
+            return f"{sec / length:.3g} {unit}"
+    return f"{sec:.2g} s"
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation (MemAvailable on Linux, else the
+    physical memory)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover
+        return 2**62
+
+
+def _numba_block(n_chunks: int, T: int, steps: int, threads: int) -> int:
+    """Chunks per kernel call: about :data:`WORK_PER_CALL` path-steps (so Ctrl-C and the
+    progress bar act several times a second), a multiple of the thread count, within the
+    statistics budget :data:`_BLOCK_BYTES`. The split never changes the numbers."""
+    per_chunk_bytes = T * (6 + 6 + 36) * 8
+    by_memory = max(1, _BLOCK_BYTES // per_chunk_bytes)
+    by_work = max(1, WORK_PER_CALL // max(1, NUMBA_CHUNK * steps))
+    block = max(threads, by_work)
+    block = -(-block // threads) * threads
+    return max(1, min(n_chunks, block, by_memory))
+
+
+def estimate_work(times: npt.ArrayLike, dt: float, n_paths: int, scheme: str = "em",
+                  backend: str = "numba", record: bool = False) -> WorkEstimate:
+    """Steps, memory and time a :func:`simulate` (``record=False``) or
+    :func:`sample_paths` (``record=True``) run will take, before running it."""
+    t = check_times(times)
+    nsteps, _ = step_schedule(t, V.positive("dt", dt))
+    steps = int(nsteps.sum())
+    n = V.integer("n_paths", n_paths, 1)
+    T = t.size
+    stats = T * (6 + 36) * 8 * 2
+    if backend == "numba":
+        n_chunks = -(-n // NUMBA_CHUNK)
+        block = _numba_block(n_chunks, T, steps, 2)
+        work = block * (T * (6 + 6 + 36) * 8 + 4 * 8)
+    else:
+        work = NUMPY_CHUNK * STATE_DIM * 8 * 6
+    memory = stats + work + (T * n * STATE_DIM * 8 if record else 0)
+    return WorkEstimate(steps=steps, path_steps=steps * n, memory_bytes=int(memory),
+                        seconds=steps * n / RATES[(backend, scheme)])
+
+
+def check_fits(est: WorkEstimate, what: str = "n_paths") -> None:
+    """Refuse (TooLargeError naming ``what``) a run whose arrays exceed the memory
+    available now."""
+    avail = available_memory()
+    if est.memory_bytes > avail:
+        raise TooLargeError(f"{what}: the run would need {_size(est.memory_bytes)} of memory, "
+                            f"more than the {_size(avail)} available ({est.describe()})")
+
+
+def max_rate(params: VehicleParams, x0: Array, tau: Array, g: Array, t_end: float) -> float:
+    """An upper bound on |ω| over [0, t_end] for the paths (rad/s).
+
+    Noise-free and force-free, |Iω| is conserved (SPEC §1), so |ω| ≤ |Iω(0)| / min I;
+    moments add at most |τ_rot| t to |Iω|, and the noise, with high probability, at most
+    4 |I g_ω| √t.
+    """
+    inertia = params.inertia
+    w0 = np.max(np.linalg.norm(x0[:, 3:] * inertia, axis=1))
+    push = np.linalg.norm(tau[3:]) * t_end + 4.0 * np.linalg.norm(g[3:] * inertia) * \
+        math.sqrt(t_end)
+    return float((w0 + push) / np.min(inertia))
+
+
+def log_growth(scheme: str, dt: float, omega: float, t_end: float) -> float:
+    """log of the spurious growth of E|v|² a scheme causes over ``t_end`` at rate ω.
+
+    The linear velocities rotate at rate |ω| (dv = -ω × v dt); one step multiplies the
+    rotating part of |v|² by |R(i ω dt)|², R the scheme's stability function: for
+    Euler–Maruyama 1 + (ω dt)², for SRA1 (drift stages of a 2-stage order-2 Runge–Kutta)
+    1 + (ω dt)⁴/4. Over t_end/dt steps the log of the growth is therefore
+    t_end dt ω² (EM) or t_end dt³ ω⁴ / 4 (SRA1).
+    """
+    z = omega * dt
+    per_step = math.log1p(z * z) if scheme == "em" else math.log1p(z**4 / 4.0)
+    return per_step * t_end / dt
+
+
+def check_stable(params: VehicleParams, x0: Array, tau: Array, g: Array, times: Array,
+                 dt: float, scheme: str) -> None:
+    """Refuse (:class:`UnstableStepError`) a step that inflates E|v|² more than 10-fold
+    over the run, and warn (:class:`NumericalWarning`) beyond 1.5-fold; both name the
+    largest step within the limit (:func:`log_growth`, :func:`max_rate`)."""
+    t_end = float(times[-1])
+    if t_end <= 0:
+        return
+    omega = max_rate(params, x0, tau, g, t_end)
+    lg = log_growth(scheme, min(dt, t_end), omega, t_end)
+    if lg <= WARN_LOG_GROWTH:
+        return
+    name = "Euler–Maruyama" if scheme == "em" else "SRA1"
+
+    def limit(target: float) -> float:
+        if scheme == "em":
+            return target / (t_end * omega**2)
+        return (4.0 * target / (t_end * omega**4)) ** (1.0 / 3.0)
+
+    factor = f"{math.exp(min(lg, 700.0)):.3g}" if lg < 700 else f"e^{lg:.3g}"
+    msg = (f"dt = {dt:g} s is too large for |ω| up to {omega:.3g} rad/s over {t_end:g} s: "
+           f"{name} would inflate E|v|² about {factor}-fold (dt·|ω| = {dt * omega:.3g})")
+    if lg > UNSTABLE_LOG_GROWTH:
+        raise UnstableStepError(f"{msg}; use dt <= {limit(UNSTABLE_LOG_GROWTH):.3g} s "
+                                f"(<= {limit(WARN_LOG_GROWTH):.3g} s for under 1.5-fold)"
+                                + ("" if scheme == "sra" else " or --scheme sra"))
+    warnings.warn(f"{msg}; dt <= {limit(WARN_LOG_GROWTH):.3g} s keeps it under 1.5-fold",
+                  NumericalWarning, stacklevel=4)
 
 
 def _progress_bar(enabled: bool, total: int, desc: str):  # type: ignore[no-untyped-def]
@@ -225,15 +427,20 @@ def _progress_bar(enabled: bool, total: int, desc: str):  # type: ignore[no-unty
     return tqdm(total=total, desc=desc, unit="path", file=sys.stderr, leave=False)
 
 
-def chunk_states(entropy: int, n_chunks: int) -> npt.NDArray[np.uint64]:
-    """xoshiro256** states of the numba kernel's chunks, (n_chunks, 4) uint64.
+def chunk_states(entropy: int, n_chunks: int, first: int = 0) -> npt.NDArray[np.uint64]:
+    """xoshiro256** states of the numba kernel's chunks ``first .. first + n_chunks - 1``,
+    (n_chunks, 4) uint64.
 
     Chunk c's state is words 4c .. 4c+3 of PCG64(SeedSequence(entropy)): a random
     256-bit point of xoshiro's period 2²⁵⁶ - 1 per chunk (streams of any practical length
     cannot overlap), a function of (entropy, c) only, so the first paths of a run do not
-    change when n_paths grows.
+    change when n_paths grows. ``first`` jumps ahead with PCG64's ``advance`` (exactly as
+    if the words before had been drawn), so a run needs the states of one block at a time.
     """
-    raw = np.random.PCG64(np.random.SeedSequence(entropy)).random_raw(4 * n_chunks)
+    bitgen = np.random.PCG64(np.random.SeedSequence(entropy))
+    if first:
+        bitgen.advance(4 * first)
+    raw = bitgen.random_raw(4 * n_chunks)
     states = np.ascontiguousarray(raw.reshape(n_chunks, 4), dtype=np.uint64)
     states[np.all(states == 0, axis=1), 0] = 1  # the one forbidden state (p = 2⁻²⁵⁶)
     return states
@@ -241,15 +448,14 @@ def chunk_states(entropy: int, n_chunks: int) -> npt.NDArray[np.uint64]:
 
 def _run_numba(pb: _Problem, record: bool, progress: bool) -> tuple[Array, Array, Array]:
     """Fused kernel over blocks of chunks; returns (mean, m2, out)."""
+    import numba
+
     from auv_gym import _kernels
 
     T = pb.times.size
     n_chunks = -(-pb.n_paths // NUMBA_CHUNK)
-    per_chunk = T * (6 + 6 + 36) * 8
-    block = max(1, min(n_chunks, _BLOCK_BYTES // per_chunk))
+    block = _numba_block(n_chunks, T, int(pb.nsteps.sum()), numba.get_num_threads())
     if progress:
-        import numba
-
         block = min(block, max(8 * numba.get_num_threads(), -(-n_chunks // 100)))
     u = np.ascontiguousarray(pb.tau * pb.params.input_scale)
     c = np.ascontiguousarray(pb.params.inertia_terms)
@@ -259,14 +465,14 @@ def _run_numba(pb: _Problem, record: bool, progress: bool) -> tuple[Array, Array
     mean = np.zeros((T, STATE_DIM))
     m2 = np.zeros((T, STATE_DIM, STATE_DIM))
     scheme = _kernels.EM if pb.scheme == "em" else _kernels.SRA
-    states = chunk_states(pb.entropy, n_chunks)
     bar = _progress_bar(progress, pb.n_paths, f"simulate ({pb.scheme}, numba)")
     try:
         for c0 in range(0, n_chunks, block):
             c1 = min(c0 + block, n_chunks)
+            states = chunk_states(pb.entropy, c1 - c0, c0)
             _kernels.run_chunks(pb.x0, u, c, g, pb.nsteps, pb.hlast, pb.dt, scheme,
-                                states[c0:c1], c0, NUMBA_CHUNK, pb.n_paths, record, out,
-                                count, mean, m2)
+                                states, c0, NUMBA_CHUNK, pb.n_paths, record, out, count,
+                                mean, m2)
             if bar is not None:
                 bar.update(min(c1 * NUMBA_CHUNK, pb.n_paths) - min(c0 * NUMBA_CHUNK,
                                                                     pb.n_paths))

@@ -24,13 +24,21 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from auv_gym import validation as V
 
 if TYPE_CHECKING:
-    from auv_gym.integrators import SimulationResult
+    from auv_gym.integrators import SimulationResult, WorkEstimate
+
+#: Runs estimated to take longer than this (s) are refused: a mistake, not a job.
+MAX_SECONDS = 24 * 3600.0
+#: Runs estimated to take longer than this (s) print the estimate and a progress bar.
+ANNOUNCE_S = 30.0
 
 
 def _paths(name: str, text: str) -> int:
@@ -103,21 +111,25 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from auv_gym.cli import UsageError, model_from_args, moments_table, print_json
     from auv_gym.commands._rerun import rerun_path
-    from auv_gym.integrators import simulate
+    from auv_gym.integrators import NumericalWarning, simulate
 
     rerun = rerun_path("--rerun", args.rerun)
     n_show = args.rerun_paths
     model = model_from_args(args)
     times, paths, dt, seed = args.times, args.paths, args.dt, args.seed
-    progress = bool(args.progress or sys.stderr.isatty())
+    est = preflight(model, args, rerun is not None)
+    progress = bool(args.progress or sys.stderr.isatty() or est.seconds > ANNOUNCE_S)
     try:
-        res = simulate(model["params"], model["noise"], model["x0"], model["tau"], times,
-                       paths, dt=dt, scheme=args.scheme, seed=seed, backend=args.backend,
-                       progress=progress)
+        with warnings.catch_warnings():  # preflight has said it already
+            warnings.simplefilter("ignore", NumericalWarning)
+            res = simulate(model["params"], model["noise"], model["x0"], model["tau"],
+                           times, paths, dt=dt, scheme=args.scheme, seed=seed,
+                           backend=args.backend, progress=progress)
     except FloatingPointError as e:
         raise UsageError(f"--dt: {e}") from None
     if rerun is not None:
         write_recording(rerun, model, res, n_show)
+        print(f"wrote {rerun}", file=sys.stderr)
     if args.json:
         print_json({"times": res.times.tolist(), "mean": res.mean.tolist(),
                     "cov": res.cov.tolist(), "paths": res.paths})
@@ -127,6 +139,57 @@ def run(args: argparse.Namespace) -> int:
                  f"seed = {res.seed}, {res.backend}), gamma = {gamma}")
         print(moments_table(res.times, res.mean, res.cov, title))
     return 0
+
+
+def preflight(model: dict[str, Any], args: argparse.Namespace, recording: bool,
+              ) -> WorkEstimate:
+    """Refuse, before any work, what cannot run (exit 2 with the estimate), and say what
+    a long run will cost.
+
+    Refused: step counts past :data:`auv_gym.validation.MAX_STEPS` (``--dt``, ``--times``),
+    runs estimated over :data:`MAX_SECONDS`, arrays larger than the memory available
+    (``--paths``; ``--rerun-paths`` for the recorded sample paths), and steps so large for
+    the state's rates that the scheme is unstable (``--dt``; a milder excess is a warning).
+    A run estimated over :data:`ANNOUNCE_S` prints its estimate and shows a progress bar.
+    """
+    from auv_gym import integrators as I
+    from auv_gym.cli import UsageError
+    from auv_gym.commands._rerun import display_grid
+
+    def work(times: Any, n: int, record: bool, option: str) -> WorkEstimate:
+        try:
+            est = I.estimate_work(times, args.dt, n, args.scheme, args.backend, record)
+            I.check_fits(est, option)
+        except ValueError as e:
+            raise UsageError(str(e) if str(e).startswith("--") else f"--dt: {e}") from None
+        if est.seconds > MAX_SECONDS:
+            raise UsageError(f"{option}: {n} paths of {est.steps} steps would take "
+                             f"{est.describe()}; more than the {MAX_SECONDS / 3600:g} h a "
+                             "command-line run may take: use fewer paths, a larger --dt or "
+                             "shorter --times")
+        return est
+
+    est = work(args.times, args.paths, False, "--paths")
+    if recording and args.rerun_paths > 0:
+        more = work(display_grid(args.times, args.dt), args.rerun_paths, True,
+                    "--rerun-paths")
+        est = I.WorkEstimate(est.steps, est.path_steps + more.path_steps,
+                             max(est.memory_bytes, more.memory_bytes),
+                             est.seconds + more.seconds)
+    g = model["noise"].diag(model["tau"], model["params"])
+    x0 = np.asarray(model["x0"]).reshape(1, 6)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", I.NumericalWarning)
+            I.check_stable(model["params"], x0, model["tau"], g, np.asarray(args.times),
+                           args.dt, args.scheme)
+    except I.UnstableStepError as e:
+        raise UsageError(f"--dt: {e}") from None
+    for w in caught:
+        print(f"warning: --dt: {w.message}", file=sys.stderr)
+    if est.seconds > ANNOUNCE_S:
+        print(f"simulate: {est.describe()} (estimated)", file=sys.stderr)
+    return est
 
 
 def write_recording(path: Path, model: dict[str, Any], res: SimulationResult,

@@ -1,0 +1,179 @@
+"""Issue 9: requests refused before they run, runs interrupted cleanly, unstable steps.
+
+Oracles: int64 and memory arithmetic, the exact conservation of |v|² without noise or
+forces (SPEC §1), and the process's own exit status and files after a real SIGINT.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auv_gym import cli, integrators
+from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0, drift
+from auv_gym.integrators import (
+    NumericalWarning,
+    TooLargeError,
+    UnstableStepError,
+    chunk_states,
+    propagate,
+    sample_paths,
+    simulate,
+)
+from auv_gym.noise import NOISE_FREE, PAPER_LOW
+
+TAU0 = np.zeros(6)
+EXE = Path(sys.executable).parent / "auv-gym"
+
+
+def _run(capsys: pytest.CaptureFixture[str], argv: list[str]) -> tuple[int, str, str]:
+    rc = cli.main(argv)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+# --- step counts that overflow or round to nothing ------------------------------------
+@pytest.mark.parametrize("extra", [["--times", "0,1e20"], ["--times", "1", "--dt", "1e-300"],
+                                   ["--times", "1e300", "--dt", "1e-10"]])
+def test_cli_refuses_step_counts_past_int64(capsys, extra) -> None:  # type: ignore[no-untyped-def]
+    rc, out, err = _run(capsys, ["simulate", "--paths", "4", *extra, "--json"])
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and "--dt" in err and "steps" in err, err
+
+
+@pytest.mark.parametrize("times, dt", [([0.0, 1e20], 0.01), ([1.0], 1e-300)])
+def test_api_refuses_step_counts_past_int64(times: list[float], dt: float) -> None:
+    for fn in (simulate, sample_paths):
+        with pytest.raises(ValueError, match=r"dt .* steps"):
+            fn(PAPER_VEHICLE, PAPER_LOW, PAPER_X0, TAU0, times, 4, dt=dt, seed=0)
+    with pytest.raises(ValueError, match=r"dt .* steps"):
+        propagate(np.zeros((2, 6)), TAU0, np.zeros(6), times[-1], dt, PAPER_VEHICLE,
+                  np.random.default_rng(0))
+
+
+# --- requests that cannot fit -----------------------------------------------------------
+def test_recorded_paths_that_cannot_fit_are_refused_before_the_simulation(
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+        tmp_path: Path) -> None:
+    def must_not_run(*a: object, **k: object) -> None:
+        raise AssertionError("the simulation ran before the refusal")
+
+    monkeypatch.setattr(integrators, "simulate", must_not_run)
+    rc, out, err = _run(capsys, ["simulate", "--paths", "10", "--times", "0,1,2",
+                                 "--rerun", str(tmp_path / "a.rrd"), "--rerun-paths",
+                                 str(10**9)])
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    # 201 display points x 10⁹ paths x 6 float64 = 9.65 TB: the estimate is in the line.
+    assert "--rerun-paths" in err and "9.65 TB" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_paths_beyond_memory_or_a_day_are_refused(
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    rc, out, err = _run(capsys, ["simulate", "--paths", str(10**12), "--times", "1"])
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert "--paths" in err and "1e+14 path-steps" in err and "24 h" in err, err
+    with pytest.raises(TooLargeError, match="n_paths: the run would need"):
+        sample_paths(PAPER_VEHICLE, PAPER_LOW, PAPER_X0, TAU0, np.linspace(0, 1, 1000),
+                     10**9, seed=0)
+    monkeypatch.setattr(integrators, "available_memory", lambda: 1000)
+    rc, out, err = _run(capsys, ["simulate", "--paths", "1000", "--times", "1"])
+    assert rc == 2 and "--paths: the run would need" in err and "1 kB available" in err
+
+
+def test_block_states_are_the_slices_of_the_whole_run() -> None:
+    whole = chunk_states(123, 50)
+    for first, n in ((0, 7), (7, 13), (49, 1)):
+        np.testing.assert_array_equal(chunk_states(123, n, first), whole[first:first + n])
+
+
+def test_blocks_sized_by_work_keep_the_numbers(monkeypatch: pytest.MonkeyPatch) -> None:
+    kw = {"params": PAPER_VEHICLE, "noise": PAPER_LOW, "x0": PAPER_X0, "tau": TAU0,
+          "times": [0.5, 1.0], "n_paths": 2000, "seed": 5}
+    ref = simulate(**kw)
+    monkeypatch.setattr(integrators, "WORK_PER_CALL", 1)  # one chunk per thread per call
+    small = simulate(**kw)
+    np.testing.assert_array_equal(ref.mean, small.mean)
+    np.testing.assert_array_equal(ref.cov, small.cov)
+
+
+# --- interrupting a long run --------------------------------------------------------------
+def test_sigint_stops_a_long_simulate_with_exit_130_and_no_output(tmp_path: Path) -> None:
+    out = tmp_path / "out" / "run.rrd"
+    proc = subprocess.Popen(
+        [str(EXE), "simulate", "--paths", str(10**8), "--times", "0,50", "--progress",
+         "--json", "--rerun", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    try:
+        assert proc.stderr is not None
+        seen = b""
+        deadline = time.monotonic() + 120
+        while b"path/s" not in seen and time.monotonic() < deadline:  # the bar has moved
+            chunk = os.read(proc.stderr.fileno(), 4096)
+            if not chunk:
+                break
+            seen += chunk
+        assert b"path/s" in seen, seen.decode(errors="replace")
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, stderr.decode(errors="replace")
+    assert stdout == b""
+    lines = [ln for ln in stderr.decode().replace("\r", "\n").splitlines()
+             if ln.strip() and "path" not in ln]
+    assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in stderr.decode()
+    assert not out.exists()
+    assert not out.parent.exists() or list(out.parent.iterdir()) == []
+
+
+# --- numerically unstable steps -------------------------------------------------------------
+X_FAST = np.array([0.0, 0.0, 1.0, 17.0, 0.0, 0.0])  # |ω| = 17 rad/s, |v| = 1 (issue 9)
+
+
+def _em_speed_sq(dt: float, t_end: float) -> float:
+    """E|v|² after noise-free Euler–Maruyama (the reference em_step): SPEC §1 says 1."""
+    x = X_FAST.copy()
+    for _ in range(round(t_end / dt)):
+        x = x + drift(x, TAU0, PAPER_VEHICLE) * dt
+    return float(np.sum(x[:3] ** 2))
+
+
+def test_an_unstable_euler_step_is_refused_with_a_limit_that_works(capsys) -> None:  # type: ignore[no-untyped-def]
+    t_end = 8.0
+    assert _em_speed_sq(0.01, t_end) > 1e9  # the refusal is warranted: 3e10 where 1 holds
+    with pytest.raises(UnstableStepError, match=r"dt = 0.01 s is too large .* use dt <= "):
+        simulate(PAPER_VEHICLE, NOISE_FREE, X_FAST, TAU0, [t_end], 4, dt=0.01, seed=0)
+    rc, out, err = _run(capsys, ["simulate", "--paths", "4", "--times", "8",
+                                 "--x0", ",".join(map(str, X_FAST))])
+    assert rc == 2 and out == "" and err.count("\n") == 1 and "--dt" in err
+    limit = float(err.split("use dt <= ")[1].split(" s")[0])
+    assert 1.0 < _em_speed_sq(limit, t_end) < 10.0  # the stated limit keeps it under 10x
+    # SRA1 is stable at 0.01 here (its growth is (ω dt)⁴/4 per step): no refusal.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NumericalWarning)
+        simulate(PAPER_VEHICLE, NOISE_FREE, X_FAST, TAU0, [t_end], 4, dt=0.01,
+                 scheme="sra", seed=0)
+
+
+def test_a_large_but_stable_step_warns(capsys: pytest.CaptureFixture[str]) -> None:
+    x0 = [0.03, 0.04, 0.045, 0.8, 0.0, 0.0]
+    with pytest.warns(NumericalWarning, match="keeps it under 1.5-fold"):
+        simulate(PAPER_VEHICLE, PAPER_LOW, x0, TAU0, [100.0], 4, seed=0)
+    rc, _, err = _run(capsys, ["simulate", "--paths", "4", "--times", "100", "--json",
+                                 "--x0", ",".join(map(str, x0))])
+    assert rc == 0 and err.startswith("warning: --dt:") and err.count("\n") == 1
+    # The paper's own run (|ω| = 0.35 rad/s, EM, dt = 0.01, 100 s) is not warned about.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NumericalWarning)
+        simulate(PAPER_VEHICLE, PAPER_LOW, PAPER_X0, TAU0, [100.0], 4, seed=0)
