@@ -41,8 +41,10 @@ Forces ``tau`` are held constant over each call. Two integrators:
   the system); its local relative error is then of order (0.05)⁵/120 ≈ 3e-9 per step
   (the tests check it against :func:`predict`).
 
-Both integrators evaluate 5a/5b from term tables read off
-:func:`auv_gym.dynamics.hessian` (the drift is quadratic without linear part); the
+The numba RK4 evaluates 5a/5b from term tables read off
+:func:`auv_gym.dynamics.hessian` (the drift is quadratic without linear part; kernels in
+:mod:`auv_gym._moment_kernels`, imported on first use), :func:`predict` from the Hessian
+in numpy (so it never imports numba); the
 reference :func:`moment_rhs` uses :func:`~auv_gym.dynamics.drift`,
 :func:`~auv_gym.dynamics.jacobian` and :func:`~auv_gym.dynamics.hessian` directly, and
 the tests check that the two agree to rounding.
@@ -50,13 +52,12 @@ the tests check that the two agree to rounding.
 
 from __future__ import annotations
 
-import math
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 from scipy.integrate import solve_ivp
 
 from auv_gym import validation as V
@@ -156,124 +157,41 @@ def _term_tables(params: VehicleParams) -> tuple[Array, Array, Array]:
     return ps, qs, ks
 
 
-@njit(cache=True)
-def _eval_nb(m, P, acc, Q, ps, qs, ks, second_order, dm, dP, J):  # pragma: no cover
-    """In place: dm, dP = eq. 5a/5b at (m, P) for one state (numba; see _term_tables)."""
-    n = m.shape[0]
-    for i in range(n):
-        dm[i] = acc[i]
-        for j in range(n):
-            J[i, j] = 0.0
-    for k in range(ps.shape[0]):
-        for i in range(n):
-            p = ps[k, i]
-            q = qs[k, i]
-            c = ks[k, i]
-            dm[i] += c * m[p] * m[q]
-            if second_order:
-                dm[i] += c * P[p, q]
-            J[i, p] += c * m[q]
-            J[i, q] += c * m[p]
-    for i in range(n):
-        for j in range(i, n):
-            acc_ij = Q[i, j]
-            for r in range(n):
-                acc_ij += J[i, r] * P[r, j] + P[i, r] * J[j, r]
-            dP[i, j] = acc_ij
-            dP[j, i] = acc_ij
+def _rhs_flat_np(H2: Array, HM: Array, acc: Array, Q: Array, second_order: bool):  # type: ignore[no-untyped-def]
+    """The right-hand side of eq. 5a/5b on the 27 unknowns for solve_ivp, in numpy.
 
-
-@njit(cache=True)
-def _rk4_nb(M, PP, ACC, QQ, ps, qs, ks, second_order, duration, max_step,
-            h_rho):  # pragma: no cover
-    """RK4 over ``duration`` for each row of a batch (M (B, 6), PP (B, 6, 6)), in place.
-
-    Step count per row: the largest h ≤ max_step with h·ρ ≤ h_rho, ρ = ‖J(m)‖_∞ +
-    sqrt(max diag P)·max_i Σ_pq |H_ipq| (see :func:`propagate_moments`).
+    The drift has no linear part, so a(m) = acc + ½ mᵀ H_i m, J = H·m and eq. 5a's
+    correction is ½ Σ_pq H_ipq P_pq, with H the constant Hessian
+    (:func:`auv_gym.dynamics.hessian`): ``H2`` is H as (6, 36), ``HM`` as (36, 6).
+    numpy only, so :func:`predict` (and ``auv-gym predict``) never imports numba.
     """
-    n = M.shape[1]
-    dm = np.empty((4, n))
-    dP = np.empty((4, n, n))
-    J = np.empty((n, n))
-    mt = np.empty(n)
-    Pt = np.empty((n, n))
-    hsum = 0.0
-    for i in range(n):
-        row = 0.0
-        for k in range(ps.shape[0]):
-            row += 2.0 * abs(ks[k, i])
-        hsum = max(hsum, row)
-    for b in range(M.shape[0]):
-        m = M[b]
-        P = PP[b]
-        # step size from the state
-        rho = 0.0
-        for i in range(n):
-            for j in range(n):
-                J[i, j] = 0.0
-        for k in range(ps.shape[0]):
-            for i in range(n):
-                J[i, ps[k, i]] += ks[k, i] * m[qs[k, i]]
-                J[i, qs[k, i]] += ks[k, i] * m[ps[k, i]]
-        spread = 0.0
-        for i in range(n):
-            row = 0.0
-            for j in range(n):
-                row += abs(J[i, j])
-            rho = max(rho, row)
-            spread = max(spread, P[i, i])
-        rho += math.sqrt(max(spread, 0.0)) * hsum
-        h = max_step
-        if rho * h > h_rho:
-            h = h_rho / rho
-        nsteps = max(1, math.ceil(duration / h - 1e-12))
-        h = duration / nsteps
-        for _ in range(nsteps):
-            for s in range(4):
-                if s == 0:
-                    for i in range(n):
-                        mt[i] = m[i]
-                        for j in range(n):
-                            Pt[i, j] = P[i, j]
-                else:
-                    f = 0.5 * h if s < 3 else h
-                    for i in range(n):
-                        mt[i] = m[i] + f * dm[s - 1, i]
-                        for j in range(n):
-                            Pt[i, j] = P[i, j] + f * dP[s - 1, i, j]
-                _eval_nb(mt, Pt, ACC[b], QQ[b], ps, qs, ks, second_order, dm[s], dP[s], J)
-            w = h / 6.0
-            for i in range(n):
-                m[i] += w * (dm[0, i] + 2.0 * dm[1, i] + 2.0 * dm[2, i] + dm[3, i])
-                for j in range(n):
-                    P[i, j] += w * (dP[0, i, j] + 2.0 * dP[1, i, j] + 2.0 * dP[2, i, j]
-                                    + dP[3, i, j])
+
+    def rhs(_t: float, y: Array) -> Array:
+        m = y[:STATE_DIM]
+        P = np.empty((STATE_DIM, STATE_DIM))
+        P[_IU] = y[STATE_DIM:]
+        P.T[_IU] = y[STATE_DIM:]
+        J = (HM @ m).reshape(STATE_DIM, STATE_DIM)
+        dm = acc + 0.5 * (J @ m)
+        if second_order:
+            dm = dm + 0.5 * (H2 @ P.reshape(-1))
+        JP = J @ P
+        dP = JP + JP.T + Q
+        return np.concatenate([dm, dP[_IU]])
+
+    return rhs
 
 
-@njit(cache=True)
-def _rhs_flat_nb(y, acc, Q, ps, qs, ks, second_order):  # pragma: no cover
-    """Flat right-hand side on the 27 unknowns (mean, P's upper triangle) for solve_ivp."""
-    n = 6
-    m = y[:n].copy()
-    P = np.empty((n, n))
-    idx = n
-    for i in range(n):
-        for j in range(i, n):
-            P[i, j] = y[idx]
-            P[j, i] = y[idx]
-            idx += 1
-    dm = np.empty(n)
-    dP = np.empty((n, n))
-    J = np.empty((n, n))
-    _eval_nb(m, P, acc, Q, ps, qs, ks, second_order, dm, dP, J)
-    out = np.empty(y.shape[0])
-    out[:n] = dm
-    idx = n
-    for i in range(n):
-        for j in range(i, n):
-            out[idx] = dP[i, j]
-            idx += 1
-    return out
+_KERNELS = ("_eval_nb", "_rk4_nb", "_rhs_flat_nb")
+
+
+def __getattr__(name: str) -> object:
+    # The numba kernels live in auv_gym._moment_kernels, imported on first use only.
+    if name in _KERNELS:
+        from auv_gym import _moment_kernels
+
+        return getattr(_moment_kernels, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def pack(mean: npt.ArrayLike, P: npt.ArrayLike) -> Array:
@@ -369,6 +287,29 @@ def _check_tolerances(rtol: float, atol: float) -> None:
     V.positive("atol", atol)
 
 
+#: Where the Gaussian closure is known to fail: the angular-rate noise spreads the rotation
+#: angle accumulated by time t like θ(t) = (2/3)·g_ω·t^(3/2) (g_ω the largest of g4..g6),
+#: and the linear velocities, rotated by that random angle, stop being Gaussian. Measured
+#: against Monte Carlo (README, "Where the Gaussian closure holds"): within the standard
+#: error up to θ ≈ 0.4 rad (eq. 10 at 75 s), P22/P33 8% off at θ ≈ 0.7 rad (eq. 10 at
+#: 100 s). :func:`predict` warns beyond this θ ("far into" that regime).
+#: Plug-in point: once the Fokker–Planck closure-error map (issue 11) exists, replace
+#: :func:`closure_angle`'s threshold test by the map's error estimate.
+CLOSURE_ANGLE_LIMIT = 1.0
+
+
+class ClosureWarning(UserWarning):
+    """The predictor ran far into the regime where the Gaussian closure is known to fail."""
+
+
+def closure_angle(noise: NoiseModel, tau: npt.ArrayLike, params: VehicleParams,
+                  t: float) -> float:
+    """θ(t) = (2/3)·max(g4, g5, g6)·t^(3/2), the spread (rad) of the rotation angle that
+    the angular-rate noise accumulates by time t (see :data:`CLOSURE_ANGLE_LIMIT`)."""
+    g = np.asarray(noise.diag(tau, params), dtype=np.float64)
+    return float(2.0 / 3.0 * np.max(g[..., 3:]) * max(t, 0.0) ** 1.5)
+
+
 def predict(
     params: VehicleParams,
     noise: NoiseModel,
@@ -418,20 +359,29 @@ def predict(
     _check_tolerances(rtol, atol)
     if isinstance(max_nfev, bool) or not isinstance(max_nfev, int) or max_nfev < 1:
         raise ValueError(f"max_nfev must be an integer >= 1, got {max_nfev!r}")
-    ps, qs, ks = _term_tables(params)
     acc = tau * params.input_scale
     Q = diffusion_cov(noise, tau, params)
-    so = bool(second_order)
+    H = hessian(params)
+    flat = _rhs_flat_np(H.reshape(STATE_DIM, -1), H.reshape(-1, STATE_DIM), acc, Q,
+                        bool(second_order))
     calls = [0]
 
-    def rhs(_t: float, y: Array) -> Array:
+    def rhs(t: float, y: Array) -> Array:
         calls[0] += 1
         if calls[0] > max_nfev:
             raise _TooManySteps
-        return _rhs_flat_nb(y, acc, Q, ps, qs, ks, so)
+        return flat(t, y)
 
     y0 = pack(x0, P0)
     t_end = float(t[-1])
+    theta = closure_angle(noise, tau, params, t_end)
+    if theta > CLOSURE_ANGLE_LIMIT:
+        warnings.warn(
+            f"the Gaussian closure is far outside where it holds at t = {t_end:g} s: the "
+            f"angular noise spreads the rotation angle by {theta:.2g} rad (> "
+            f"{CLOSURE_ANGLE_LIMIT:g}; the closure is within the Monte Carlo error below "
+            "about 0.4 rad); expect errors of 10% or more in the linear-velocity moments "
+            "(compare with simulate)", ClosureWarning, stacklevel=2)
     nfev = 0
     if t_end == 0.0:
         ys = np.repeat(y0[None, :], t.size, axis=0)
@@ -550,6 +500,8 @@ def propagate_moments(
         gg = np.broadcast_to(g * g, shape).reshape(-1, STATE_DIM)
         Q = np.zeros((gg.shape[0], STATE_DIM, STATE_DIM))
         Q[:, _DIAG, _DIAG] = gg
+    from auv_gym._moment_kernels import _rk4_nb
+
     _rk4_nb(m, S, acc, Q, ps, qs, ks, bool(second_order), duration, float(max_step),
             RK4_H_RHO)
     m = m.reshape(shape)

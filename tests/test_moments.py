@@ -272,7 +272,8 @@ def test_moment_rhs_is_batched_and_first_order_drops_the_hessian_term() -> None:
 def test_compiled_kernel_equals_moment_rhs() -> None:
     # predict/propagate_moments evaluate 5a/5b from term tables read off the Hessian
     # (numba); moment_rhs uses dynamics.drift/jacobian/hessian. Same numbers.
-    from auv_gym.moments import _rhs_flat_nb, _term_tables
+    from auv_gym.dynamics import hessian
+    from auv_gym.moments import _rhs_flat_nb, _rhs_flat_np, _term_tables
 
     rng = np.random.default_rng(5)
     params = VehicleParams(80.0, 3.0, 4.0, 5.5)
@@ -288,6 +289,11 @@ def test_compiled_kernel_equals_moment_rhs() -> None:
                                diffusion_cov(noise, tau, params), ps, qs, ks, second_order)
             dm, dP = moment_rhs(m, P, tau, params, noise, second_order)
             np.testing.assert_allclose(got, pack(dm, dP), rtol=1e-13, atol=1e-15)
+            H = hessian(params)  # predict's numpy right-hand side (no numba)
+            flat = _rhs_flat_np(H.reshape(6, -1), H.reshape(-1, 6), tau * params.input_scale,
+                                diffusion_cov(noise, tau, params), second_order)
+            np.testing.assert_allclose(flat(0.0, pack(m, P)), pack(dm, dP), rtol=1e-13,
+                                       atol=1e-15)
 
 
 def test_predict_gives_up_instead_of_running_for_hours() -> None:

@@ -177,3 +177,27 @@ def test_a_large_but_stable_step_warns(capsys: pytest.CaptureFixture[str]) -> No
     with warnings.catch_warnings():
         warnings.simplefilter("error", NumericalWarning)
         simulate(PAPER_VEHICLE, PAPER_LOW, PAPER_X0, TAU0, [100.0], 4, seed=0)
+
+
+# --- the predictor far outside where the closure holds ---------------------------------------
+def test_the_predictor_warns_far_into_the_closure_failure_regime(capsys) -> None:  # type: ignore[no-untyped-def]
+    from auv_gym.moments import ClosureWarning, closure_angle, predict
+    from auv_gym.noise import PAPER_HIGH, ROUGH_SEA
+
+    # θ = (2/3) g t^1.5: 0.67 rad for eq. 10 at 100 s (README: P22 8% off), 6.7 at 10x.
+    assert closure_angle(PAPER_HIGH, TAU0, PAPER_VEHICLE, 100.0) == pytest.approx(2 / 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ClosureWarning)
+        predict(PAPER_VEHICLE, PAPER_HIGH, PAPER_X0, TAU0, [100.0])
+    with pytest.warns(ClosureWarning, match="6.7 rad"):
+        predict(PAPER_VEHICLE, ROUGH_SEA, PAPER_X0, TAU0, [100.0])
+    gamma = ",".join(f"{g:g}" for g in ROUGH_SEA.gamma)
+    rc, out, err = _run(capsys, ["predict", "--gamma", gamma, "--times", "100", "--json"])
+    assert rc == 0 and out.count("\n") == 1
+    assert err.startswith("warning: predict: the Gaussian closure") and err.count("\n") == 1
+
+
+def test_rerun_outputs_say_where_they_went(capsys, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / "p.rrd"
+    rc, _, err = _run(capsys, ["predict", "--times", "0,1", "--rerun", str(path)])
+    assert rc == 0 and path.is_file() and err == f"wrote {path}\n"

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -46,15 +47,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from auv_gym.cli import model_from_args, moments_table, print_json
     from auv_gym.commands._rerun import rerun_path
-    from auv_gym.moments import predict
+    from auv_gym.moments import ClosureWarning, predict
 
     rerun = rerun_path("--rerun", args.rerun)
     model = model_from_args(args)
     times = args.times
     try:
-        sol = predict(model["params"], model["noise"], model["x0"], model["tau"], times)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ClosureWarning)
+            sol = predict(model["params"], model["noise"], model["x0"], model["tau"], times)
+        for w in caught:
+            print(f"warning: predict: {w.message}", file=sys.stderr)
         if rerun is not None:
-            write_recording(rerun, model, times)
+            with warnings.catch_warnings():  # said above
+                warnings.simplefilter("ignore", ClosureWarning)
+                write_recording(rerun, model, times)
+            print(f"wrote {rerun}", file=sys.stderr)
     except RuntimeError as e:  # solver failure or loss of PSD: say so in one line
         print(f"error: predict: {e}", file=sys.stderr)
         return 1

@@ -204,7 +204,7 @@ def write_recording(path: Path, model: dict[str, Any], res: SimulationResult,
     from auv_gym import rerun_log as rl
     from auv_gym.commands._rerun import display_grid, step_index, write_failed
     from auv_gym.integrators import sample_paths
-    from auv_gym.moments import predict
+    from auv_gym.moments import ClosureWarning, predict
     from auv_gym.noise import NOISE_FREE
 
     params, noise, x0, tau = model["params"], model["noise"], model["x0"], model["tau"]
@@ -212,7 +212,9 @@ def write_recording(path: Path, model: dict[str, Any], res: SimulationResult,
     steps = step_index(grid, res.dt)
     pred = noise_free = None
     try:
-        pred = predict(params, noise, x0, tau, grid)
+        with warnings.catch_warnings():  # the recording shows the predictor as it is
+            warnings.simplefilter("ignore", ClosureWarning)
+            pred = predict(params, noise, x0, tau, grid)
         noise_free = predict(params, NOISE_FREE, x0, tau, grid).mean
     except RuntimeError as e:  # the predictor gave up: record the rest, say so
         print(f"warning: --rerun: the predictor failed ({e}); recording the Monte Carlo "
