@@ -2,7 +2,8 @@
 
 Each subcommand lives in :mod:`auv_gym.commands` as a module with
 ``add_parser(subparsers)`` (registers its options and ``set_defaults(run=...)``).
-Bad input raises :class:`UsageError`, printed as one line, exit status 2.
+Bad input raises :class:`UsageError`, printed as one line, exit status 2; an output that
+could not be written, :class:`WriteFailed` (one line, exit status 1); Ctrl-C exits 130.
 """
 
 from __future__ import annotations
@@ -26,6 +27,11 @@ COMMANDS = ("predict", "simulate", "derive", "paper", "view", "evaluate", "train
 
 class UsageError(Exception):
     """Bad command-line input; the message names the option. Exit status 2."""
+
+
+class WriteFailed(Exception):
+    """An output could not be written (disk full, I/O error); nothing was left under its
+    final name. One line, exit status 1."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -223,6 +229,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except WriteFailed as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     except BrokenPipeError:
         return 1
     except KeyboardInterrupt:

@@ -36,12 +36,16 @@ Design:
   call per sample; styling (series names, colours) is logged once, ``static=True``.
 * **A default blueprint goes with every recording** (:func:`default_blueprint`), sent as the
   active one, so the viewer opens on a useful layout.
-* **Files are written under a temporary name** ``<path>.partial`` and renamed to ``<path>``
-  when the recording is closed, so a finished ``.rrd`` is never half-written. Data reaches
-  the ``.partial`` file every ``flush_interval_s`` seconds (Rerun's batcher tick) and at every
-  :meth:`Recording.flush`; if the writer is killed, the ``.partial`` file is what remains and
-  :func:`recover` turns its flushed prefix into a clean ``.rrd`` (``auv-gym view`` and
-  :class:`RecordingReader` do that on their own).
+* **Files are written under a unique temporary name** beside the destination,
+  ``.<name>.<random>.partial`` (:func:`auv_gym.outputs.temporary_path`; two writers of one
+  destination never share it), checked complete (footer included) and renamed to
+  ``<path>`` atomically when the recording is closed, so a finished ``.rrd`` is never
+  half-written and the last complete writer wins. A failed write (disk full, even while the
+  footer is written) raises :class:`RecordingWriteError` and leaves nothing under the final
+  name. Data reaches the temporary file every ``flush_interval_s`` seconds (Rerun's batcher
+  tick) and at every :meth:`Recording.flush`; if the writer is killed, that file is what
+  remains (:func:`partial_files` finds it) and :func:`recover` turns its flushed prefix into
+  a clean ``.rrd`` (``auv-gym view`` and :class:`RecordingReader` do that on their own).
 * **Logging that is off costs nothing**: importing this module does not import Rerun (every
   function imports it lazily), and :class:`EpisodeBuffer` (numpy only) is what an env appends
   to per step; an env with logging off holds no buffer at all.
@@ -70,6 +74,7 @@ import numpy as np
 import numpy.typing as npt
 
 from auv_gym.dynamics import INPUT_NAMES, INPUT_UNITS, STATE_NAMES, STATE_UNITS
+from auv_gym.outputs import temporary_path
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -83,6 +88,44 @@ RERUN_VERSION = "0.41.0"
 APPLICATION_ID = "auv_gym"
 #: Suffix of a recording that is still being written (or whose writer was killed).
 PARTIAL_SUFFIX = ".partial"
+#: Seconds a flush may wait for the file before the write counts as failed (a sink that
+#: failed, e.g. on a full disk, never drains).
+FLUSH_TIMEOUT_S = 120.0
+_PARTIAL_RE = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}" + re.escape(PARTIAL_SUFFIX) + "$")
+
+
+class RecordingWriteError(OSError):
+    """A recording could not be written completely (disk full, I/O error, a dead sink).
+
+    Nothing is left under the final name; the message says where the incomplete
+    temporary file is (readable up to its last whole message: :func:`recover`)."""
+
+
+def partial_files(path: str | os.PathLike[str]) -> list[Path]:
+    """The temporary files of writers of ``path`` that did not finish (killed, or still
+    running), oldest first: ``.<name>.<random>.partial`` beside it (and the
+    ``<name>.partial`` of older versions)."""
+    path = Path(path)
+    found = [p for p in path.parent.glob(f".{glob_escape(path.name)}.*{PARTIAL_SUFFIX}")
+             if _PARTIAL_RE.match(p.name)]
+    legacy = path.with_name(path.name + PARTIAL_SUFFIX)
+    if legacy.is_file():
+        found.append(legacy)
+    return sorted(found, key=lambda p: p.stat().st_mtime)
+
+
+def glob_escape(name: str) -> str:
+    """``name`` with glob metacharacters escaped."""
+    return re.sub(r"([*?\[])", r"[\1]", name)
+
+
+def final_name(partial: str | os.PathLike[str]) -> str:
+    """The destination name a temporary recording file was written for."""
+    name = Path(partial).name
+    m = _PARTIAL_RE.match(name)
+    if m:
+        return m.group("name")
+    return name.removesuffix(PARTIAL_SUFFIX)
 
 #: Timeline of simulated time (a duration, logged in seconds).
 TIMELINE_TIME = "sim_time"
@@ -288,11 +331,13 @@ def default_blueprint(
 class Recording:
     """One ``.rrd`` file being written; a context manager around ``rr.RecordingStream``.
 
-    Data goes to ``<path>.partial`` (:attr:`partial_path`) and reaches it at least every
-    ``flush_interval_s`` seconds; :meth:`close` (or leaving the ``with`` block normally)
-    finalizes the file and renames it to ``path`` atomically. If the block raises, the file is
-    finalized but keeps its ``.partial`` name (it is incomplete). If the process is killed,
-    the ``.partial`` file holds everything flushed before the kill: :func:`recover` it.
+    Data goes to a unique temporary file beside ``path``, ``.<name>.<random>.partial``
+    (:attr:`partial_path`), and reaches it at least every ``flush_interval_s`` seconds;
+    :meth:`close` (or leaving the ``with`` block normally) finalizes the file, checks that it
+    is complete (every message and the footer) and renames it to ``path`` atomically. If the
+    block raises, the file is finalized but keeps its temporary name (it is incomplete). If
+    the process is killed, the temporary file holds everything flushed before the kill
+    (:func:`partial_files` finds it): :func:`recover` it.
 
     Example::
 
@@ -312,6 +357,8 @@ class Recording:
     Raises:
         ValueError: ``path`` does not end in ``.rrd`` or ``flush_interval_s`` is not > 0.
         RuntimeError: Rerun is disabled (``RERUN=off`` in the environment).
+        RecordingWriteError: the file cannot be created (here) or completely written
+            (:meth:`flush`, :meth:`close`).
     """
 
     def __init__(
@@ -330,8 +377,12 @@ class Recording:
             raise ValueError(f"path: a Rerun recording must end in .rrd, got {str(path)!r}")
         if not (np.isfinite(flush_interval_s) and flush_interval_s > 0):
             raise ValueError(f"flush_interval_s: must be > 0, got {flush_interval_s}")
-        self.partial_path = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.partial_path = temporary_path(self.path, PARTIAL_SUFFIX)
+        except OSError as e:
+            raise RecordingWriteError(e.errno, f"cannot create a recording beside "
+                                      f"{str(self.path)!r}: {e.strerror or e}") from None
         self.stream: rr.RecordingStream = rr.RecordingStream(
             application_id,
             recording_id=recording_id or uuid.uuid4().hex,
@@ -340,7 +391,10 @@ class Recording:
         if not self.stream.is_enabled():
             raise RuntimeError("Rerun logging is disabled (RERUN=off in the environment); "
                                f"cannot write {self.path}")
-        self.stream.save(self.partial_path)
+        try:
+            self.stream.save(self.partial_path)
+        except RuntimeError as e:
+            raise RecordingWriteError(f"cannot write {str(self.path)!r}: {e}") from None
         self.closed = False
         if isinstance(blueprint, str):
             blueprint = default_blueprint(blueprint)
@@ -351,19 +405,57 @@ class Recording:
         self.stream.log(WORLD, rr.ViewCoordinates.FRD, static=True, strict=True)
 
     def flush(self) -> None:
-        """Block until everything logged so far is in the ``.partial`` file."""
+        """Block until everything logged so far is in the temporary file.
+
+        Raises:
+            RecordingWriteError: the data did not reach the file within
+                :data:`FLUSH_TIMEOUT_S` (the writer failed, e.g. the disk is full).
+        """
         if not self.closed:
-            self.stream.flush()
+            try:
+                self.stream.flush(timeout_sec=FLUSH_TIMEOUT_S)
+            except RuntimeError as e:
+                raise self._failed(e) from None
+
+    def _failed(self, why: object) -> RecordingWriteError:
+        return RecordingWriteError(
+            f"writing {str(self.path)!r} failed ({why}); nothing was written under that "
+            f"name; the incomplete data is in {str(self.partial_path)!r}")
 
     def _finalize(self) -> None:
-        self.stream.flush()
+        failure: Exception | None = None
+        try:
+            self.stream.flush(timeout_sec=FLUSH_TIMEOUT_S)
+        except RuntimeError as e:  # a sink that failed never drains
+            failure = e
         self.stream.disconnect()  # drops the file sink: writes the footer, closes the file
         self.closed = True
+        if failure is not None:
+            raise self._failed(failure)
+
+    def _check_complete(self) -> None:
+        """Raise RecordingWriteError unless the file reads back whole, footer included."""
+        rr = _rr()
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                rr.chunk.RrdReader(self.partial_path).recordings()
+        except (RuntimeError, OSError) as e:
+            raise self._failed(f"the file does not read back: {str(e)[:200]}") from None
+        if any("footer" in str(w.message) for w in caught):
+            raise self._failed("its footer is missing or torn")
 
     def close(self) -> Path:
-        """Finalize the file and rename it to :attr:`path`. Idempotent. Returns the path."""
+        """Finalize the file, check it is complete and rename it to :attr:`path`.
+        Idempotent. Returns the path.
+
+        Raises:
+            RecordingWriteError: the file could not be written completely; nothing is
+                left under :attr:`path` (an older file there is kept).
+        """
         if not self.closed:
             self._finalize()
+            self._check_complete()
             os.replace(self.partial_path, self.path)
         return self.path
 
@@ -374,7 +466,8 @@ class Recording:
         if exc_type is None:
             self.close()
         elif not self.closed:
-            self._finalize()  # incomplete: keep the .partial name
+            with contextlib.suppress(RecordingWriteError):  # the body's error comes first
+                self._finalize()  # incomplete: keep the temporary name
 
     def __repr__(self) -> str:
         state = "closed" if self.closed else "open"
@@ -1254,7 +1347,7 @@ def whole_frames_length(path: str | os.PathLike[str]) -> tuple[int, bool]:
 
 
 def recover(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None) -> Path:
-    """Turn what a killed writer left (``<name>.rrd.partial``) into a clean, verified ``.rrd``.
+    """Turn what a killed writer left (:func:`partial_files`) into a clean, verified ``.rrd``.
 
     Keeps the longest prefix of whole messages (everything flushed before the kill), then
     lets ``rerun rrd optimize`` rewrite it with a footer. The result passes
@@ -1271,13 +1364,13 @@ def recover(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = N
     if not src.is_file():
         raise ValueError(f"path: no such file: {src}")
     if out is None:
-        stem = src.name.removesuffix(PARTIAL_SUFFIX).removesuffix(".rrd")
+        stem = final_name(src).removesuffix(".rrd")
         out = src.with_name(f"{stem}.recovered.rrd")
     dst = Path(out)
     n, _ = whole_frames_length(src)
     dst.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(suffix=".rrd", dir=dst.parent)
-    tmp_out = dst.with_name(dst.name + PARTIAL_SUFFIX)
+    tmp_out = temporary_path(dst, PARTIAL_SUFFIX)
     try:
         with os.fdopen(fd, "wb") as f, src.open("rb") as g:
             f.write(g.read(n))

@@ -201,3 +201,116 @@ def test_rerun_outputs_say_where_they_went(capsys, tmp_path: Path) -> None:  # t
     path = tmp_path / "p.rrd"
     rc, _, err = _run(capsys, ["predict", "--times", "0,1", "--rerun", str(path)])
     assert rc == 0 and path.is_file() and err == f"wrote {path}\n"
+
+
+# --- outputs never torn: recordings --------------------------------------------------------
+@pytest.fixture
+def file_size_limit():  # type: ignore[no-untyped-def]
+    """Set a file-size limit (RLIMIT_FSIZE: writes past it fail with EFBIG, as on a full
+    disk, without root or a tmpfs); restored afterwards."""
+    resource = pytest.importorskip("resource", reason="RLIMIT_FSIZE needs a POSIX system")
+    if not hasattr(signal, "SIGXFSZ"):
+        pytest.skip("no SIGXFSZ on this platform")
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    old = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of a kill
+
+    def set_limit(n: int) -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (n, hard))
+
+    try:
+        yield set_limit
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, old)
+
+
+@pytest.mark.parametrize("cut", [1, 20000])  # the footer's last byte; most of the data
+def test_a_full_disk_is_exit_1_and_no_final_file(capsys, tmp_path, file_size_limit, cut) -> None:  # type: ignore[no-untyped-def]
+    argv = ["predict", "--times", "0,5", "--json", "--rerun"]
+    rc, _, _ = _run(capsys, [*argv, str(tmp_path / "full.rrd")])
+    size = (tmp_path / "full.rrd").stat().st_size  # the whole file (±tens of bytes)
+    dest = tmp_path / "cut.rrd"
+    file_size_limit(size - cut)
+    rc, out, err = _run(capsys, [*argv, str(dest)])
+    file_size_limit(2**62)
+    if cut == 1 and rc == 0:  # this run's file came out a few bytes smaller: it fits
+        assert dest.stat().st_size < size
+        pytest.skip("the recording was smaller this time; the footer fitted")
+    assert rc == 1 and err.count("\n") == 1 and err.startswith("error: --rerun: writing")
+    assert "nothing was written under that name" in err
+    assert not dest.exists()
+    assert out == ""  # the JSON is printed after the recording is written
+
+
+def test_a_torn_footer_is_caught_before_the_rename(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from auv_gym import rerun_log as rl
+
+    # Rerun reports a failed footer write only in its log: the read-back check must catch it.
+    real = rl.Recording._finalize
+
+    def finalize_then_tear(self):  # type: ignore[no-untyped-def]
+        real(self)
+        with open(self.partial_path, "r+b") as f:
+            f.truncate(self.partial_path.stat().st_size - 3)
+
+    path = tmp_path / "torn.rrd"
+    path.write_bytes(b"old")  # an older file of that name stays as it was
+    monkeypatch.setattr(rl.Recording, "_finalize", finalize_then_tear)
+    with pytest.raises(rl.RecordingWriteError, match="footer"), rl.Recording(path) as rec:
+        rl.log_scalars(rec, "train/x", np.arange(50), np.arange(50.0))
+    assert path.read_bytes() == b"old"
+    assert len(rl.partial_files(path)) == 1  # the data is kept for recover()
+
+
+def test_concurrent_writers_of_one_file_never_mix(tmp_path: Path) -> None:
+    from auv_gym import rerun_log as rl
+
+    path = tmp_path / "same.rrd"
+    a, b = rl.Recording(path), rl.Recording(path)
+    assert a.partial_path != b.partial_path
+    for k in range(5):  # interleaved writes and flushes
+        idx = np.arange(10 * k, 10 * (k + 1))
+        rl.log_scalars(a, "train/x", idx, idx * 1.0)
+        rl.log_scalars(b, "train/x", idx, idx * -1.0)
+        a.flush()
+        b.flush()
+    assert sorted(rl.partial_files(path)) == sorted([a.partial_path, b.partial_path])
+    a.close()
+    b.close()  # the last complete writer wins, whole
+    _, v = rl.read_scalars(path, "train/x")
+    np.testing.assert_array_equal(v, -np.arange(50.0))
+    assert os.listdir(tmp_path) == ["same.rrd"]
+    killed = rl.Recording(path)  # a writer that never finishes is found under its name
+    assert rl.partial_files(path) == [killed.partial_path]
+    assert rl.final_name(killed.partial_path) == "same.rrd"
+    killed.flush()
+    assert rl.recover(killed.partial_path).name == "same.recovered.rrd"
+
+
+# --- outputs never torn: paper --out -----------------------------------------------------------
+def test_paper_out_is_staged_and_refuses_an_empty_name(capsys, tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from auv_gym import paper
+    from auv_gym.outputs import MANIFEST
+
+    rc, out, err = _run(capsys, ["paper", "--out", "", "--paths", "2"])
+    assert rc == 2 and out == "" and err.count("\n") == 1 and "--out" in err
+    dest = tmp_path / "results"
+    argv = ["paper", "--out", str(dest), "--paths", "2", "--dt", "0.05"]
+    assert _run(capsys, argv)[0] == 0
+    before = {p.name: p.read_bytes() for p in dest.iterdir()}
+    assert MANIFEST in before and "report.md" in before
+
+    def crash_after_one_figure(rep, out_dir):  # type: ignore[no-untyped-def]
+        (Path(out_dir) / "fig3.png").write_bytes(b"")  # a 0-byte figure, then a crash
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(paper, "write_figures", crash_after_one_figure)
+    rc, out, err = _run(capsys, argv)
+    assert rc == 1 and err.count("\n") == 1 and "No space left on device" in err
+    assert {p.name: p.read_bytes() for p in dest.iterdir()} == before  # untouched
+    assert sorted(os.listdir(tmp_path)) == ["results"]  # no staging folder left
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    rc, _, err = _run(capsys, ["paper", "--out", str(mine), "--paths", "2"])
+    assert rc == 2 and "not written by auv-gym" in err and (mine / "notes.txt").exists()

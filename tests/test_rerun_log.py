@@ -94,7 +94,7 @@ def test_importing_the_module_does_not_import_rerun():
 
 def test_synthetic_episode_round_trip(episode_file):
     path, ep = episode_file
-    assert path.exists() and not Path(str(path) + rl.PARTIAL_SUFFIX).exists()
+    assert path.exists() and not rl.partial_files(path)
     assert_verifies(path)
     r = rl.RecordingReader(path)
     assert r.application_id == rl.APPLICATION_ID and r.recording_name == "synthetic"
@@ -408,7 +408,7 @@ def test_an_interrupted_with_block_keeps_the_partial_name(tmp_path):
     with pytest.raises(KeyboardInterrupt), rl.Recording(path) as rec:
         rl.log_scalars(rec, "train/x", np.arange(5), np.arange(5.0))
         raise KeyboardInterrupt
-    partial = Path(str(path) + rl.PARTIAL_SUFFIX)
+    (partial,) = rl.partial_files(path)
     assert not path.exists() and partial.exists()
     np.testing.assert_array_equal(read_scalars(partial, "train/x")[1], np.arange(5.0))
 
@@ -443,7 +443,7 @@ def test_a_killed_writer_leaves_a_readable_prefix(tmp_path):
         proc.wait(timeout=30)
         proc.stdout.close()
     assert proc.returncode == -signal.SIGKILL
-    partial = Path(str(path) + rl.PARTIAL_SUFFIX)
+    (partial,) = rl.partial_files(path)
     assert partial.exists() and not path.exists()
     idx, v = read_scalars(partial, "train/x")  # Rerun's reader, whole-message prefix
     assert len(idx) >= 50 * flushed and len(idx) % 50 == 0

@@ -183,10 +183,9 @@ def test_bad_render_arguments_name_the_argument(kwargs, match):
 def test_render_flushes_the_open_episode(tmp_path):
     env = gym.make(ENV_ID, render_mode="rerun", rerun_dir=tmp_path, rerun_flush_every=1000)
     pts, tr = rollout(env, 3, np.zeros((5, 6), np.float32))
-    partial = tmp_path / ("episode-0.rrd" + rl.PARTIAL_SUFFIX)
-    assert not partial.exists()  # nothing sent before 1000 steps ...
+    assert not rl.partial_files(tmp_path / "episode-0.rrd")  # nothing sent before 1000 steps
     assert env.render() is None
-    assert partial.exists()  # ... until render()
+    (partial,) = rl.partial_files(tmp_path / "episode-0.rrd")  # ... until render()
     assert_episode(partial, pts, tr)
     more = [env.step(np.zeros(6, np.float32))[4]["state"] for _ in range(3)]
     env.close()
@@ -218,7 +217,7 @@ def test_a_killed_env_leaves_its_flushed_prefix(tmp_path):
         proc.wait(timeout=60)
         proc.stdout.close()
     assert proc.returncode == -signal.SIGKILL
-    partial = tmp_path / ("episode-0.rrd" + rl.PARTIAL_SUFFIX)
+    (partial,) = rl.partial_files(tmp_path / "episode-0.rrd")
     assert partial.exists() and not (tmp_path / "episode-0.rrd").exists()
     pts, tr = rollout(gym.make(ENV_ID), 11, np.full((35, 6), 0.3, np.float32))
     # Flushed at steps 10, 20, 30: exactly 30 steps (31 points) survive the kill.

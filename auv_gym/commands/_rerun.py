@@ -2,7 +2,8 @@
 
 The file is checked before any work is done (so a bad path fails at once, exit status 2
 naming ``--rerun``), and the recording is written with :class:`auv_gym.rerun_log.Recording`
-(under ``FILE.partial``, renamed when complete). Replay with ``auv-gym view FILE``.
+(under a unique temporary name beside FILE, renamed when complete; a failed write is one
+line with exit status 1 and leaves nothing named FILE). Replay with ``auv-gym view FILE``.
 """
 
 from __future__ import annotations
@@ -37,6 +38,9 @@ def rerun_path(option: str, text: str | None) -> Path | None:
     """
     if text is None:
         return None
+    # Rerun's own log lines (e.g. a failed file sink) would break the one-line error
+    # contract; a failed write is reported by auv_gym instead (RecordingWriteError).
+    os.environ.setdefault("RUST_LOG", "off")
     path = Path(text)
     if path.suffix != ".rrd":
         raise UsageError(f"{option}: a Rerun recording must end in .rrd, got {text!r}")
@@ -70,6 +74,13 @@ def step_index(times: npt.ArrayLike, dt: float) -> npt.NDArray[np.int64]:
     return np.rint(np.asarray(times, dtype=np.float64) / dt).astype(np.int64)
 
 
-def write_failed(option: str, path: Path, err: OSError) -> UsageError:
-    """The one-line error for a recording that could not be written."""
+def write_failed(option: str, path: Path, err: OSError) -> Exception:
+    """The one-line error for a recording that could not be written: exit status 1
+    (:class:`auv_gym.cli.WriteFailed`) when the write itself failed
+    (:class:`auv_gym.rerun_log.RecordingWriteError`: disk full, I/O error), else exit 2."""
+    from auv_gym.cli import WriteFailed
+    from auv_gym.rerun_log import RecordingWriteError
+
+    if isinstance(err, RecordingWriteError):
+        return WriteFailed(f"{option}: {err}")
     return UsageError(f"{option}: cannot write {str(path)!r}: {err.strerror or err}")

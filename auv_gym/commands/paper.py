@@ -17,7 +17,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "the numbers differ and why. Forces are zero (the paper does not state "
                     "them).",
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder (created; written whole into a staging folder "
+                        "beside it and switched in when complete, so a kill leaves the "
+                        "previous results; a non-empty folder not written by auv-gym is "
+                        "refused)")
     p.add_argument("--paths", default="20000", metavar="N",
                    help="Monte Carlo paths per noise set (default 20000)")
     p.add_argument("--dt", default="0.01", metavar="DT", help="SDE step in s (default 0.01)")
@@ -30,7 +34,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auv_gym.cli import UsageError, output_folder, positive_float, positive_int
+    from auv_gym.cli import UsageError, positive_float, positive_int
+    from auv_gym.outputs import OutputError, check_replaceable, staged_dir
     from auv_gym.paper import reproduce, tables_markdown, write_all
 
     n_paths = positive_int("--paths", args.paths, minimum=2)
@@ -38,10 +43,23 @@ def run(args: argparse.Namespace) -> int:
     if dt > 1.0:
         raise UsageError(f"--dt: must be <= 1 s for a meaningful SDE step, got {dt}")
     seed = positive_int("--seed", args.seed, minimum=0)
-    out = output_folder("--out", args.out)
+    try:  # before any work: a bad destination fails at once
+        out = check_replaceable(args.out)
+    except OutputError as e:
+        raise UsageError(f"--out: {e}") from None
     rep = reproduce(n_paths=n_paths, dt=dt, scheme=args.scheme, seed=seed,
                     progress=args.progress or sys.stderr.isatty())
-    files = write_all(rep, out)
+    info = {"command": "auv-gym paper", "paths": n_paths, "dt": dt, "scheme": args.scheme,
+            "seed": seed}
+    try:
+        with staged_dir(out, info=info) as stage:
+            files = write_all(rep, stage)
+    except OutputError as e:
+        raise UsageError(f"--out: {e}") from None
+    except OSError as e:  # disk full, permissions: the previous results are untouched
+        print(f"error: --out: cannot write {str(out)!r}: {e.strerror or e}; nothing was "
+              "changed there", file=sys.stderr)
+        return 1
     print(tables_markdown(rep))
-    print(f"wrote {len(files)} files to {out}/ (report: {files['report']})")
+    print(f"wrote {len(files)} files to {out}/ (report: {out / files['report'].name})")
     return 0
