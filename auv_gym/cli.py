@@ -214,6 +214,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Stochastic AUV dynamics (Itô SDE, eq. 3), its moment predictor (eq. 5), "
                     "Gymnasium env, estimation and RL benchmarks.",
     )
+    from auv_gym import __version__
+
+    parser.add_argument("--version", action="version", version=f"auv-gym {__version__}",
+                        help="print the version and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
                                 metavar="COMMAND")
     for name in COMMANDS:
