@@ -314,3 +314,32 @@ def test_paper_out_is_staged_and_refuses_an_empty_name(capsys, tmp_path, monkeyp
     (mine / "notes.txt").write_text("keep")
     rc, _, err = _run(capsys, ["paper", "--out", str(mine), "--paths", "2"])
     assert rc == 2 and "not written by auv-gym" in err and (mine / "notes.txt").exists()
+
+
+# --- start-up: --version, lazy imports that keep gym.make working ------------------------------
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    import auv_gym
+
+    with pytest.raises(SystemExit) as e:
+        cli.main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out == f"auv-gym {auv_gym.__version__}\n"
+
+
+LAZY = """
+import sys
+from auv_gym import cli
+assert cli.main(["predict", "--times", "0,1", "--json"]) == 0
+heavy = sorted({m.split(".")[0] for m in sys.modules} & {"gymnasium", "numba", "rerun",
+                                                        "matplotlib", "torch", "sympy"})
+assert heavy == [], heavy
+import gymnasium as gym  # imported after auv_gym: the hook registers the ids
+env = gym.make("AUVStabilize-v0")
+print(type(env.unwrapped).__name__)
+"""
+
+
+def test_predict_imports_nothing_heavy_and_gym_make_still_works() -> None:
+    res = subprocess.run([sys.executable, "-c", LAZY], capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip().endswith("AUVStabilizeEnv")
