@@ -6,6 +6,10 @@ and unbiased covariance at the requested times (streamed: paths are never stored
 ``--paths`` must be at least 2: the unbiased covariance of a single path is undefined
 (0/0), and the SPEC's JSON keys leave no room for a null.
 
+Before any work (:func:`preflight`): step counts past 10¹⁵, arrays beyond the memory
+available and runs estimated over 24 h are refused (exit 2, with the estimate), and so is
+a step too large for the state's rates (a milder excess is a warning); Ctrl-C exits 130.
+
 ``--rerun FILE.rrd`` also writes a Rerun recording (blueprint "simulation", timelines
 ``sim_time`` and ``step`` = round(t / dt)); the printed output is unchanged:
 
@@ -93,7 +97,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="numba: fused parallel kernel; numpy: reference steps, same "
                         "statistics, different random numbers (default numba)")
     g.add_argument("--progress", action="store_true",
-                   help="progress bar on stderr (default: only when stderr is a terminal)")
+                   help="progress bar on stderr (default: when stderr is a terminal or the "
+                        "run is estimated to take over 30 s)")
     p.add_argument("--json", action="store_true",
                    help='print one JSON object {"times": [..], "mean": [[6]..], '
                         '"cov": [[[6]x6]..], "paths": N} instead of a table')
