@@ -460,13 +460,13 @@ def propagate_moments(
     Returns:
         (mean, P) at the end of the step; P exactly symmetric.
     """
-    mean = np.asarray(mean, dtype=np.float64)
-    P = np.asarray(P, dtype=np.float64)
+    mean = V.array("mean", mean, finite=False, copy=False)
+    P = V.array("P", P, finite=False, copy=False)
     if mean.ndim == 0 or mean.shape[-1] != STATE_DIM:
         raise ValueError(f"mean must have last axis of length 6, got shape {mean.shape}")
     if P.shape != (*mean.shape, STATE_DIM):
         raise ValueError(f"P must have shape {(*mean.shape, STATE_DIM)}, got {P.shape}")
-    tau = np.asarray(tau, dtype=np.float64)
+    tau = V.array("tau", tau, copy=False)
     duration = V.positive("duration", duration, strict=False)
     max_step = V.positive("max_step", max_step)
     if not (np.isfinite(mean).all() and np.isfinite(P).all()):

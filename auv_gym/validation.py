@@ -103,8 +103,9 @@ def choice(name: str, value: Any, choices: Sequence[str]) -> str:
 
 
 def array(name: str, value: Any, shape: Sequence[int | None] | None = None, *,
-          finite: bool = True) -> Array:
-    """A real array as a new float64 array; ``shape`` entries of None match any length.
+          finite: bool = True, copy: bool = True) -> Array:
+    """A real array as a new float64 array (``copy=False``: the input itself when it is
+    one already); ``shape`` entries of None match any length.
 
     Refused: None, strings, bools, complex numbers, objects (anything numpy does not hold
     as an integer or float array), wrong shapes, and non-finite entries (``finite``).
@@ -119,7 +120,7 @@ def array(name: str, value: Any, shape: Sequence[int | None] | None = None, *,
         what = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes",
                 "O": "objects"}.get(raw.dtype.kind, str(raw.dtype))
         raise InputTypeError(f"{name} must be an array of real numbers, got {what}")
-    arr = np.array(raw, dtype=np.float64)
+    arr = np.array(raw, dtype=np.float64) if copy else np.asarray(raw, dtype=np.float64)
     if shape is not None:
         want = tuple(shape)
         if arr.ndim != len(want) or any(w is not None and w != s

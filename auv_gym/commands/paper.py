@@ -5,8 +5,19 @@ from __future__ import annotations
 import argparse
 import sys
 
+from auv_gym import validation as V
+
+
+def _dt(name: str, text: str) -> float:
+    dt = V.positive(name, V.parse_float(name, text))
+    if dt > 1.0:
+        raise ValueError(f"{name}: must be <= 1 s for a meaningful SDE step, got {dt}")
+    return dt
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from auv_gym.cli import option
+
     p = sub.add_parser(
         "paper",
         help="reproduce section 4: tables 1-3 (predictor and Monte Carlo vs the paper), "
@@ -23,26 +34,25 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "previous results; a non-empty folder not written by auv-gym is "
                         "refused)")
     p.add_argument("--paths", default="20000", metavar="N",
+                   type=option("--paths", V.parse_int, 2),
                    help="Monte Carlo paths per noise set (default 20000)")
-    p.add_argument("--dt", default="0.01", metavar="DT", help="SDE step in s (default 0.01)")
+    p.add_argument("--dt", default="0.01", metavar="DT", type=option("--dt", _dt),
+                   help="SDE step in s, <= 1 (default 0.01)")
     p.add_argument("--scheme", default="sra", choices=("em", "sra"),
                    help="SDE scheme: em (Euler-Maruyama) or sra (Rossler SRA1, strong order "
                         "1.5; default)")
-    p.add_argument("--seed", default="2009", metavar="S", help="random seed (default 2009)")
+    p.add_argument("--seed", default="2009", metavar="S", type=option("--seed", V.parse_int, 0),
+                   help="random seed (default 2009)")
     p.add_argument("--progress", action="store_true", help="progress bars on stderr")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from auv_gym.cli import UsageError, positive_float, positive_int
+    from auv_gym.cli import UsageError
     from auv_gym.outputs import OutputError, check_replaceable, staged_dir
     from auv_gym.paper import reproduce, tables_markdown, write_all
 
-    n_paths = positive_int("--paths", args.paths, minimum=2)
-    dt = positive_float("--dt", args.dt)
-    if dt > 1.0:
-        raise UsageError(f"--dt: must be <= 1 s for a meaningful SDE step, got {dt}")
-    seed = positive_int("--seed", args.seed, minimum=0)
+    n_paths, dt, seed = args.paths, args.dt, args.seed
     try:  # before any work: a bad destination fails at once
         out = check_replaceable(args.out)
     except OutputError as e:

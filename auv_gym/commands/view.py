@@ -51,7 +51,9 @@ def launch(cmd: Sequence[str]) -> int:
 
 
 def _recover_target(path: Path) -> Path:
-    stem = path.name.removesuffix(".partial").removesuffix(".rrd")
+    from auv_gym.rerun_log import final_name
+
+    stem = final_name(path).removesuffix(".rrd")  # also a writer's temporary name
     out = path.with_name(f"{stem}.recovered.rrd")
     if os.access(path.parent, os.W_OK):
         return out
