@@ -413,9 +413,30 @@ class Recording:
         """
         if not self.closed:
             try:
-                self.stream.flush(timeout_sec=FLUSH_TIMEOUT_S)
+                self._flush()
             except RuntimeError as e:
                 raise self._failed(e) from None
+
+    def _flush(self) -> None:
+        """Flush, and give up (RuntimeError) when the file stops growing while data is
+        still pending (a sink that failed, e.g. on a full disk, never drains) or after
+        :data:`FLUSH_TIMEOUT_S`."""
+        waited, still, size = 0.0, 0, -1
+        while True:
+            try:
+                self.stream.flush(timeout_sec=0.5)
+                return
+            except RuntimeError:
+                waited += 0.5
+                try:
+                    now = self.partial_path.stat().st_size
+                except OSError:
+                    now = -2
+                still = still + 1 if now == size else 0
+                size = now
+                if still >= 4 or waited >= FLUSH_TIMEOUT_S:
+                    raise RuntimeError(f"the data did not reach the file (it stopped "
+                                       f"growing at {size} bytes)") from None
 
     def _failed(self, why: object) -> RecordingWriteError:
         return RecordingWriteError(
@@ -425,7 +446,7 @@ class Recording:
     def _finalize(self) -> None:
         failure: Exception | None = None
         try:
-            self.stream.flush(timeout_sec=FLUSH_TIMEOUT_S)
+            self._flush()
         except RuntimeError as e:  # a sink that failed never drains
             failure = e
         self.stream.disconnect()  # drops the file sink: writes the footer, closes the file

@@ -224,7 +224,9 @@ def file_size_limit():  # type: ignore[no-untyped-def]
         signal.signal(signal.SIGXFSZ, old)
 
 
-@pytest.mark.parametrize("cut", [1, 20000])  # the footer's last byte; most of the data
+# The End message of this recording carries a ~77 kB footer (manifest) after ~700 kB of
+# data: cut 30 kB is inside the footer, 200 kB inside the data.
+@pytest.mark.parametrize("cut", [30_000, 200_000])
 def test_a_full_disk_is_exit_1_and_no_final_file(capsys, tmp_path, file_size_limit, cut) -> None:  # type: ignore[no-untyped-def]
     argv = ["predict", "--times", "0,5", "--json", "--rerun"]
     rc, _, _ = _run(capsys, [*argv, str(tmp_path / "full.rrd")])
@@ -233,9 +235,6 @@ def test_a_full_disk_is_exit_1_and_no_final_file(capsys, tmp_path, file_size_lim
     file_size_limit(size - cut)
     rc, out, err = _run(capsys, [*argv, str(dest)])
     file_size_limit(2**62)
-    if cut == 1 and rc == 0:  # this run's file came out a few bytes smaller: it fits
-        assert dest.stat().st_size < size
-        pytest.skip("the recording was smaller this time; the footer fitted")
     assert rc == 1 and err.count("\n") == 1 and err.startswith("error: --rerun: writing")
     assert "nothing was written under that name" in err
     assert not dest.exists()
