@@ -228,7 +228,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         parser = build_parser()
-        args = parser.parse_args(argv)
+        words = sys.argv[1:] if argv is None else list(argv)
+        for w in words:  # argparse drops a value "--" (--x0=--) and skips its type check
+            if w.startswith("--") and w.endswith("=--"):
+                raise UsageError(f"{w[:-3]}: expected a value, got '--'")
+        args = parser.parse_args(words)
         return int(args.run(args) or 0)
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -229,10 +229,7 @@ def _problem(params: VehicleParams, noise: NoiseModel, x0: npt.ArrayLike, tau: n
     tau_arr = V.vec6("tau", tau)
     x = _check_x0(x0, n)
     g = _noise_diag(noise, tau_arr, params)
-    try:
-        nsteps, hlast = step_schedule(t, step)
-    except ValueError as e:
-        raise ValueError(str(e)) from None
+    nsteps, hlast = step_schedule(t, step)
     check_fits(estimate_work(t, step, n, sch, be, record=min_paths == 1))
     check_stable(params, x, tau_arr, g, t, step, sch)
     return _Problem(x, tau_arr, g, t, nsteps, hlast, n, step, sch, be, _entropy(seed), params)

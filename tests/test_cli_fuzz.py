@@ -115,3 +115,15 @@ def test_arbitrary_words(capsys: pytest.CaptureFixture[str], argv: list[str]) ->
     if any(a in ("paper", "bench", "view") for a in argv):  # would run long jobs or a viewer
         argv = [a for a in argv if a not in ("paper", "bench", "view")]
     _check(capsys, argv)
+
+
+@pytest.mark.parametrize("argv", [  # found by the fuzzer: argparse drops a value "--"
+    ["simulate", "--paths=3", "--times=0", "--x0=--"],
+    ["simulate", "--paths=--", "--times=0"],
+    ["predict", "--times=1", "--inertia=--"],
+])
+def test_a_dash_dash_value_is_a_usage_error(capsys: pytest.CaptureFixture[str],
+                                            argv: list[str]) -> None:
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "expected a value" in err
