@@ -7,7 +7,9 @@ targets are stated in:
 * ``auv-gym --help``  against ``python -c "import numpy"``            (target <= 3x)
 * ``auv-gym predict`` against ``python -c "import numpy, scipy.integrate"`` (target <= 1.5x)
 
-Usage: ``PYTHONPATH=$PWD .venv/bin/python scripts/bench_startup.py [--repeats 15]``.
+Usage: ``PYTHONPATH=$PWD .venv/bin/python scripts/bench_startup.py [--repeats 15]
+[--baseline DIR]``; ``--baseline`` also times the same two commands with ``auv_gym``
+imported from DIR (e.g. ``git archive main auv_gym | tar -x -C DIR``: the code before).
 The load average is printed beside the figures: on a shared machine they are contended.
 """
 
@@ -34,22 +36,33 @@ RATIOS = (("auv-gym --help", "numpy", 3.0), ("auv-gym predict", "numpy+scipy.int
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=15)
+    ap.add_argument("--baseline", default=None, metavar="DIR",
+                    help="also time the commands with auv_gym imported from DIR")
     args = ap.parse_args()
-    times: dict[str, list[float]] = {k: [] for k in CASES}
-    for cmd in CASES.values():  # warm the file cache and numba's on-disk cache once
-        subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
+    cases = {k: (v, None) for k, v in CASES.items()}
+    if args.baseline:
+        env = dict(os.environ, PYTHONPATH=os.path.abspath(args.baseline))
+        for k in ("auv-gym --help", "auv-gym predict"):
+            cases[f"{k} (baseline)"] = (CASES[k], env)
+    times: dict[str, list[float]] = {k: [] for k in cases}
+    for cmd, env in cases.values():  # warm the file cache and numba's on-disk cache once
+        subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True,
+                       env=env)
     for _ in range(args.repeats):
-        for name, cmd in CASES.items():
+        for name, (cmd, env) in cases.items():
             t0 = time.perf_counter()
             subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                           check=True)
+                           check=True, env=env)
             times[name].append(time.perf_counter() - t0)
     load = os.getloadavg()
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} "
           f"({os.cpu_count()} CPUs), {args.repeats} interleaved repeats")
     for name, ts in times.items():
-        print(f"  {name:24s} median {statistics.median(ts):.3f} s   min {min(ts):.3f} s")
-    for a, b, target in RATIOS:
+        print(f"  {name:35s} median {statistics.median(ts):.3f} s   min {min(ts):.3f} s")
+    ratios = list(RATIOS)
+    if args.baseline:
+        ratios += [(f"{a} (baseline)", b, t) for a, b, t in RATIOS]
+    for a, b, target in ratios:
         med = statistics.median(times[a]) / statistics.median(times[b])
         lo = min(times[a]) / min(times[b])
         print(f"  {a} / {b}: {med:.2f}x (median), {lo:.2f}x (min); target <= {target:g}x")
