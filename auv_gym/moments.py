@@ -52,6 +52,7 @@ the tests check that the two agree to rounding.
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 from functools import lru_cache
@@ -307,7 +308,32 @@ def closure_angle(noise: NoiseModel, tau: npt.ArrayLike, params: VehicleParams,
     """θ(t) = (2/3)·max(g4, g5, g6)·t^(3/2), the spread (rad) of the rotation angle that
     the angular-rate noise accumulates by time t (see :data:`CLOSURE_ANGLE_LIMIT`)."""
     g = np.asarray(noise.diag(tau, params), dtype=np.float64)
-    return float(2.0 / 3.0 * np.max(g[..., 3:]) * max(t, 0.0) ** 1.5)
+    t = max(float(t), 0.0)
+    return float(2.0 / 3.0 * float(np.max(g[..., 3:])) * t * math.sqrt(t))  # inf, not an
+    # OverflowError, for absurd t
+
+
+#: Right-hand-side evaluations DOP853 needs per revolution of the body at rtol 1e-10
+#: (measured: 1529 for the paper's 5.6 revolutions in 100 s), for refusing horizons.
+NFEV_PER_REVOLUTION = 300
+
+
+def _check_horizon(params: VehicleParams, x0: Array, tau: Array, t_end: float,
+                   max_nfev: int) -> None:
+    """ValueError (naming ``times``) for a horizon that needs more than 100 × max_nfev
+    evaluations: the rotation rate is at most (|I ω0| + |τ_rot| t)/min I (|Iω| is conserved
+    without moments, SPEC §1), and the solver needs about :data:`NFEV_PER_REVOLUTION` per
+    revolution; refused before running instead of giving up after minutes."""
+    inertia = params.inertia
+    omega = (float(np.linalg.norm(inertia * x0[3:])) + float(np.linalg.norm(tau[3:])) *
+             t_end) / float(np.min(inertia))
+    need = NFEV_PER_REVOLUTION * omega * t_end / (2.0 * math.pi)
+    if need > 100.0 * max_nfev:
+        raise ValueError(
+            f"times up to {t_end:g} s: the body turns about {omega * t_end / (2 * math.pi):.3g}"
+            f" times (|ω| up to {omega:.3g} rad/s), which would take the moment equations "
+            f"about {need:.2g} evaluations, far more than max_nfev = {max_nfev}; use a "
+            "shorter horizon")
 
 
 def predict(
@@ -374,6 +400,7 @@ def predict(
 
     y0 = pack(x0, P0)
     t_end = float(t[-1])
+    _check_horizon(params, x0, tau, t_end, max_nfev)
     theta = closure_angle(noise, tau, params, t_end)
     if theta > CLOSURE_ANGLE_LIMIT:
         warnings.warn(

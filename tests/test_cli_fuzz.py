@@ -127,3 +127,12 @@ def test_a_dash_dash_value_is_a_usage_error(capsys: pytest.CaptureFixture[str],
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "expected a value" in err
+
+
+@pytest.mark.parametrize("argv", [  # regressions: extreme times
+    ["predict", "--times=1e300", "--gamma=0,0,0,0,0,0", "--x0=0,0,0,0,0,0"],
+    ["predict", "--times=1e300"],  # refused before running (exit 2), not after minutes
+    ["simulate", "--paths=3", "--times=1e300"],
+])
+def test_extreme_times(capsys: pytest.CaptureFixture[str], argv: list[str]) -> None:
+    _check(capsys, argv)

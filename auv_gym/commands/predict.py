@@ -45,7 +45,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auv_gym.cli import model_from_args, moments_table, print_json
+    from auv_gym.cli import UsageError, model_from_args, moments_table, print_json
     from auv_gym.commands._rerun import rerun_path
     from auv_gym.moments import ClosureWarning, predict
 
@@ -66,6 +66,8 @@ def run(args: argparse.Namespace) -> int:
     except RuntimeError as e:  # solver failure or loss of PSD: say so in one line
         print(f"error: predict: {e}", file=sys.stderr)
         return 1
+    except ValueError as e:  # a horizon refused before running
+        raise UsageError(f"--times: {e}") from None
     if args.json:
         print_json({"times": sol.times.tolist(), "mean": sol.mean.tolist(),
                     "cov": sol.cov.tolist()})
