@@ -221,7 +221,7 @@ def write_recording(path: Path, model: dict[str, Any], res: SimulationResult,
             warnings.simplefilter("ignore", ClosureWarning)
             pred = predict(params, noise, x0, tau, grid)
         noise_free = predict(params, NOISE_FREE, x0, tau, grid).mean
-    except RuntimeError as e:  # the predictor gave up: record the rest, say so
+    except (RuntimeError, ValueError) as e:  # the predictor gave up or refused: say so
         print(f"warning: --rerun: the predictor failed ({e}); recording the Monte Carlo "
               "statistics without it", file=sys.stderr)
     shown = None
