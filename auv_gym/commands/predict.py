@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from auv_gym.cli import add_model_options
+    from auv_gym import validation as V
+    from auv_gym.cli import add_model_options, option
 
     p = sub.add_parser(
         "predict",
@@ -31,6 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_model_options(p)
     p.add_argument("--times", required=True, metavar="T1,T2,..",
+                   type=option("--times", V.parse_times),
                    help="output times in s (>= 0, non-decreasing)")
     p.add_argument("--json", action="store_true",
                    help='print one JSON object {"times": [..], "mean": [[6]..], '
@@ -42,20 +45,29 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auv_gym.cli import model_from_args, moments_table, print_json, times_list
+    from auv_gym.cli import UsageError, model_from_args, moments_table, print_json
     from auv_gym.commands._rerun import rerun_path
-    from auv_gym.moments import predict
+    from auv_gym.moments import ClosureWarning, predict
 
     rerun = rerun_path("--rerun", args.rerun)
     model = model_from_args(args)
-    times = times_list("--times", args.times)
+    times = args.times
     try:
-        sol = predict(model["params"], model["noise"], model["x0"], model["tau"], times)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ClosureWarning)
+            sol = predict(model["params"], model["noise"], model["x0"], model["tau"], times)
+        for w in caught:
+            print(f"warning: predict: {w.message}", file=sys.stderr)
         if rerun is not None:
-            write_recording(rerun, model, times)
+            with warnings.catch_warnings():  # said above
+                warnings.simplefilter("ignore", ClosureWarning)
+                write_recording(rerun, model, times)
+            print(f"wrote {rerun}", file=sys.stderr)
     except RuntimeError as e:  # solver failure or loss of PSD: say so in one line
         print(f"error: predict: {e}", file=sys.stderr)
         return 1
+    except ValueError as e:  # a horizon refused before running
+        raise UsageError(f"--times: {e}") from None
     if args.json:
         print_json({"times": sol.times.tolist(), "mean": sol.mean.tolist(),
                     "cov": sol.cov.tolist()})
