@@ -62,7 +62,11 @@ def test_registration_idempotent_and_namespaced_make():
     assert spec.max_episode_steps == 300
     env = gym.make("auv_gym:AUVStabilize-v0")
     assert isinstance(env.unwrapped, auv_gym.envs.AUVStabilizeEnv)
-    assert env.unwrapped.metadata["render_modes"] == ["rerun"]
+    from auv_gym.envs.recording import ADVERTISED_RENDER_MODES
+
+    # "rgb_array" / "human" are listed where auv_gym.rendering exists (frames to draw)
+    assert env.unwrapped.metadata["render_modes"] == list(ADVERTISED_RENDER_MODES)
+    assert "rerun" in env.unwrapped.metadata["render_modes"]
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))
@@ -241,7 +245,12 @@ def test_quaternion_stays_unit_norm_under_noise_and_control():
         ({"vehicle": {"mass": -1, "Ix": 1, "Iy": 1, "Iz": 1}}, "mass"),
         ({"vehicle": "submarine"}, "vehicle"),
         ({"disturbance": {"std": [1] * 6, "correlation_time": -1}}, "correlation_time"),
-        ({"horizon": 100}, "unknown AUVStabilize argument.*horizon"),
+        ({"init_state_high": [3.0, 3.0, 3.0, 0.5, 0.5, 0.5]}, "lost-control"),
+        ({"init_state_high": [0.5, 0.5, 0.5, 3.0, 3.0, 3.0], "max_angular_rate": 5.0},
+         "lost-control"),
+        ({"state_weights": ["a"] * 6}, "state_weights"),
+        ({"actuation": "jets"}, "actuation"),
+        ({"thruster_max": 0.0}, "thruster_max"),
     ],
 )
 def test_bad_kwargs_raise_clear_error_at_make(kwargs, match):
@@ -249,13 +258,30 @@ def test_bad_kwargs_raise_clear_error_at_make(kwargs, match):
         gym.make(ENV_ID, **kwargs)
 
 
+@pytest.mark.parametrize("key", ["horizon", "frameskip"])
+def test_unknown_kwargs_raise_type_error_as_python_does(key):
+    """Clients (TorchRL's GymEnv) retry without a keyword on the usual TypeError."""
+    with pytest.raises(TypeError, match=f"got an unexpected keyword argument '{key}'"):
+        gym.make(ENV_ID, **{key: 1})
+
+
+@pytest.mark.parametrize("bad", [None, [1 + 2j] * 6, [True] * 6, ["0.1"] * 6,
+                                 [0.1, 0.1, None, 0.1, 0.1, 0.1]])
+def test_non_real_actions_raise_type_error_and_change_nothing(bad):
+    env = gym.make(ENV_ID).unwrapped
+    env.reset(seed=0)
+    before = env.state
+    with pytest.raises(TypeError, match="real numbers"):
+        env.step(bad)
+    np.testing.assert_array_equal(env.state, before)
+
+
 def test_unknown_render_mode_is_an_error():
-    """metadata['render_modes'] is honest (only "rerun", tests/test_rerun_sources.py);
-    asking for another is an error."""
+    """Modes beyond "rerun", "rgb_array", "human" are errors."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # Gymnasium's own "not in render_modes" warning
         with pytest.raises(ValueError, match="render_mode"):
-            gym.make(ENV_ID, render_mode="human")
+            gym.make(ENV_ID, render_mode="pixels")
 
 
 def test_presets_custom_gamma_and_vehicle_are_used():

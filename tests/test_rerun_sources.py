@@ -118,7 +118,11 @@ def test_env_episodes_equal_the_seeded_rollout(tmp_path):
     env = gym.make(ENV_ID, render_mode="rerun", rerun_dir=tmp_path, rerun_flush_every=7,
                    max_episode_steps=30)
     ref = gym.make(ENV_ID, max_episode_steps=30)
-    assert env.unwrapped.metadata["render_modes"] == ["rerun"]
+    from auv_gym.envs.recording import ADVERTISED_RENDER_MODES
+
+    # "rgb_array" / "human" are listed where auv_gym.rendering exists (frames to draw)
+    assert env.unwrapped.metadata["render_modes"] == list(ADVERTISED_RENDER_MODES)
+    assert "rerun" in env.unwrapped.metadata["render_modes"]
     ep0 = rollout(env, 5, acts)  # truncated by TimeLimit after 30 steps
     assert env.unwrapped.recordings == []  # ... which the env sees only at the next reset
     ep1 = rollout(env, 6, acts[:11])
@@ -166,7 +170,7 @@ def test_checkers_pass_without_warnings_with_render_mode_rerun(tmp_path):
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
-    ({"render_mode": "human"}, "render_mode"),
+    ({"render_mode": "pixels"}, "render_mode"),
     ({"render_mode": "rerun", "rerun_flush_every": 0}, "rerun_flush_every"),
     ({"render_mode": "rerun", "rerun_dir": ""}, "rerun_dir"),
     ({"rerun_flush_every": 2.5}, "rerun_flush_every"),

@@ -1,11 +1,15 @@
-"""Gymnasium environments of auv_gym (SPEC §7).
+"""Gymnasium environments of auv_gym: the task suite (SPEC §7).
 
-``AUVStabilize-v0`` is registered by :func:`register_envs`, which ``import auv_gym`` calls,
-and which the ``gymnasium.envs`` entry point of the package names, so both
-``gymnasium.make("AUVStabilize-v0")`` after ``import auv_gym`` and
-``gymnasium.make("auv_gym:AUVStabilize-v0")`` work, as does
-``gymnasium.make_vec("AUVStabilize-v0", num_envs=N, vectorization_mode="vector_entry_point")``
-(the native :class:`~auv_gym.envs.vector.AUVStabilizeVectorEnv`).
+Every id of :data:`auv_gym.envs.tasks.TASKS` (``AUVStabilize-v0``, ``AUVStationKeep-v0``,
+``AUVTrack-v0``) is registered by :func:`register_envs`, which ``import auv_gym`` calls.
+Gymnasium 1.x imports the module named before the colon of an id, so
+``gymnasium.make("auv_gym:AUVStabilize-v0")`` works without importing the package first
+(that is the form to use in tools that only take an id, e.g. rl-zoo3's ``record_video``),
+as does ``gymnasium.make_vec("auv_gym:AUVStabilize-v0", num_envs=N,
+vectorization_mode="vector_entry_point")`` (the native vector env). Keywords: the
+``actuation`` (``wrench``, ``thrusters``, ``torpedo``; :mod:`auv_gym.envs.actuation`), the
+``obs_mode`` (``state``, ``sensors``) and the physics keywords are common to all tasks;
+each task adds its own (see the env classes' docstrings).
 
 The classes are imported lazily (``auv_gym.envs.AUVStabilizeEnv`` works), so importing the
 package costs only Gymnasium's registry.
@@ -15,13 +19,13 @@ from __future__ import annotations
 
 from typing import Any
 
-#: Every env id this package registers, with its registration arguments.
+from auv_gym.envs.tasks import TASKS
+
+#: Every env id this package registers, with its registration arguments (from TASKS).
 ENV_SPECS: dict[str, dict[str, Any]] = {
-    "AUVStabilize-v0": {
-        "entry_point": "auv_gym.envs.stabilize:AUVStabilizeEnv",
-        "vector_entry_point": "auv_gym.envs.vector:AUVStabilizeVectorEnv",
-        "max_episode_steps": 300,
-    },
+    env_id: {"entry_point": single, "vector_entry_point": vector,
+             "max_episode_steps": steps}
+    for env_id, (_, single, vector, steps) in TASKS.items()
 }
 
 ENV_IDS = tuple(ENV_SPECS)
@@ -29,7 +33,15 @@ ENV_IDS = tuple(ENV_SPECS)
 _LAZY = {
     "AUVStabilizeEnv": "auv_gym.envs.stabilize",
     "AUVStabilizeVectorEnv": "auv_gym.envs.vector",
+    "AUVStationKeepEnv": "auv_gym.envs.tasks.station_keep",
+    "AUVStationKeepVectorEnv": "auv_gym.envs.tasks.station_keep",
+    "AUVTrackEnv": "auv_gym.envs.tasks.track",
+    "AUVTrackVectorEnv": "auv_gym.envs.tasks.track",
+    "AUVEnv": "auv_gym.envs.single",
+    "AUVVectorEnv": "auv_gym.envs.vector",
+    "EnvConfig": "auv_gym.envs.config",
     "StabilizeConfig": "auv_gym.envs.config",
+    "ACTUATIONS": "auv_gym.envs.actuation",
     "OUDisturbance": "auv_gym.envs.disturbances",
     "AUVStabilizeSB3VecEnv": "auv_gym.envs.sb3",  # needs stable-baselines3
 }

@@ -1,4 +1,4 @@
-"""Configuration of the ``AUVStabilize`` task, shared by the single and the vector env.
+"""Configuration of the suite's envs (physics, actuation, task), shared by single and vector envs.
 
 Every ``gymnasium.make`` / ``gymnasium.make_vec`` keyword argument of the env is validated
 here, once, into a frozen :class:`StabilizeConfig`; a bad value raises ``ValueError`` naming
@@ -7,7 +7,6 @@ the argument, at ``make`` time.
 
 from __future__ import annotations
 
-import inspect
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -17,8 +16,12 @@ import numpy as np
 import numpy.typing as npt
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, vehicle_preset
+from auv_gym.envs.actuation import DEFAULT_THRUSTER_MAX, Actuation, make_actuation
 from auv_gym.envs.disturbances import OUDisturbance, as_disturbance
 from auv_gym.envs.kernel import SCHEME_EM, SCHEME_SRA, normals_per_substep, vehicle_arrays
+from auv_gym.envs.sensing import POSE_FLAGS, POSE_SENSOR_NORMALS, PoseSensorSuite
+from auv_gym.envs.tasks.base import Task
+from auv_gym.envs.tasks.stabilize import DEFAULT_INIT_HIGH, DEFAULT_STATE_WEIGHTS  # noqa: F401
 from auv_gym.noise import (
     NOISE_PRESETS,
     AdditiveNoise,
@@ -30,11 +33,6 @@ from auv_gym.sensors import SensorSuite
 
 #: SPEC §7 actuator limits (N for X, Y, Z; N·m for K, M, N).
 DEFAULT_TAU_MAX = (20.0, 20.0, 20.0, 1.0, 1.0, 1.0)
-#: SPEC §7 half-widths of the uniform initial state (m/s, rad/s).
-DEFAULT_INIT_HIGH = (0.5,) * STATE_DIM
-#: Reward weights w_i = 1/s_i² with s_i the initial half-width: a component at the edge of
-#: the start box costs 1, so linear (m/s) and angular (rad/s) errors weigh the same.
-DEFAULT_STATE_WEIGHTS = tuple(1.0 / s**2 for s in DEFAULT_INIT_HIGH)
 #: λ of the action penalty λ|a|² (a the normalized action); |a|² ≤ 6 so it is at most 0.06.
 DEFAULT_ACTION_WEIGHT = 0.01
 #: Relative coefficients (1/√Hz) of the force-proportional noise when none are given.
@@ -122,11 +120,19 @@ def _noise(noise: Any, gamma: Any, noise_rel: Any) -> tuple[NoiseModel, str]:
     return noise_preset(noise), noise
 
 
-@dataclass(frozen=True)
-class StabilizeConfig:
-    """Validated configuration of AUVStabilize (see the env's docstring for the meaning).
+#: Make keywords every task takes (besides its own, :meth:`Task.build`, and the render ones).
+COMMON_KWARGS = ("vehicle", "noise", "gamma", "noise_rel", "scheme", "control_dt", "substeps",
+                 "tau_max", "actuation", "thruster_max", "action_weight", "max_speed",
+                 "max_angular_rate", "obs_mode", "sensors", "pose_sensors", "disturbance")
 
-    Build it with :meth:`from_kwargs` from the make keyword arguments.
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Validated configuration of one env of the suite (physics, actuation, task).
+
+    Build it with :meth:`from_kwargs` from the make keyword arguments. Attributes the task
+    defines (e.g. ``state_weights``, ``init_state_high``, ``x0`` of AUVStabilize) are read
+    through to :attr:`task`.
     """
 
     vehicle: VehicleParams
@@ -136,33 +142,58 @@ class StabilizeConfig:
     control_dt: float
     substeps: int
     tau_max: tuple[float, ...]
-    state_weights: tuple[float, ...]
+    thruster_max: float
+    actuation: Actuation
     action_weight: float
-    init_state_high: tuple[float, ...]
-    x0: tuple[float, ...] | None
     max_speed: float
     max_angular_rate: float
     obs_mode: str
     sensors: SensorSuite
+    pose_sensors: PoseSensorSuite
     disturbance: OUDisturbance | None
+    task: Task
+    env_id: str = "AUVStabilize-v0"
     # derived arrays (not arguments)
     _arrays: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        task = self.__dict__.get("task")
+        if task is not None and hasattr(task, name):
+            return getattr(task, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
     @classmethod
-    def from_kwargs(cls, **kwargs: Any) -> StabilizeConfig:
-        """Validate the env's keyword arguments; ValueError names the bad (or unknown) one."""
-        known = [p for p in inspect.signature(cls._build).parameters if p != "cls"]
-        unknown = sorted(set(kwargs) - set(known))
+    def from_kwargs(cls, env_id: str = "AUVStabilize-v0", **kwargs: Any) -> EnvConfig:
+        """Validate the env's keyword arguments.
+
+        Raises:
+            TypeError: an unknown keyword ("got an unexpected keyword argument", as Python
+                says it, so that clients that retry without a keyword, e.g. TorchRL, work).
+            ValueError: a bad value, naming the argument.
+        """
+        from auv_gym.envs.tasks import task_class
+
+        task_cls = task_class(env_id)
+        task_keys = task_cls.parameters()
+        unknown = sorted(set(kwargs) - set(COMMON_KWARGS) - set(task_keys))
         if unknown:
-            raise ValueError(f"unknown AUVStabilize argument(s) {unknown}; known: "
-                             f"{', '.join(known)} (the horizon is make's / make_vec's "
-                             "max_episode_steps)")
-        return cls._build(**kwargs)
+            raise TypeError(f"{env_id} got an unexpected keyword argument {unknown[0]!r} "
+                            f"(known: {', '.join([*COMMON_KWARGS, *task_keys])}; the "
+                            "horizon is make's / make_vec's max_episode_steps)")
+        common = {k: v for k, v in kwargs.items() if k in COMMON_KWARGS}
+        for key, value in getattr(task_cls, "config_defaults", {}).items():
+            common.setdefault(key, value)
+        task = task_cls.build(**{k: v for k, v in kwargs.items() if k in task_keys})
+        return cls._build(env_id=env_id, task=task, **common)
 
     @classmethod
     def _build(
         cls,
         *,
+        env_id: str,
+        task: Task,
         vehicle: Any = "paper",
         noise: Any = None,
         gamma: Any = None,
@@ -171,16 +202,16 @@ class StabilizeConfig:
         control_dt: float = 0.1,
         substeps: int = 10,
         tau_max: Any = DEFAULT_TAU_MAX,
-        state_weights: Any = DEFAULT_STATE_WEIGHTS,
+        actuation: Any = "wrench",
+        thruster_max: Any = DEFAULT_THRUSTER_MAX,
         action_weight: float = DEFAULT_ACTION_WEIGHT,
-        init_state_high: Any = DEFAULT_INIT_HIGH,
-        x0: Any = None,
         max_speed: float = 5.0,
         max_angular_rate: float = 5.0,
         obs_mode: str = "state",
         sensors: SensorSuite | None = None,
+        pose_sensors: PoseSensorSuite | None = None,
         disturbance: Any = None,
-    ) -> StabilizeConfig:
+    ) -> EnvConfig:
         veh = _vehicle(vehicle)
         model, noise_name = _noise(noise, gamma, noise_rel)
         if scheme not in SCHEMES:
@@ -191,31 +222,43 @@ class StabilizeConfig:
         if substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
         tmax = _vector("tau_max", tau_max, lower=0.0, strict=True)
-        weights = _vector("state_weights", state_weights, lower=0.0, strict=False)
+        fmax = _positive("thruster_max", thruster_max)
+        act = make_actuation(actuation, tmax, fmax)
         try:
             lam = float(action_weight)
         except (TypeError, ValueError):
             lam = math.nan
-        if not (math.isfinite(lam) and lam >= 0):
+        if isinstance(action_weight, bool) or not (math.isfinite(lam) and lam >= 0):
             raise ValueError(f"action_weight must be finite and >= 0, got {action_weight!r}")
-        high = _vector("init_state_high", init_state_high, lower=0.0, strict=False)
-        x0_t = None if x0 is None else _vector("x0", x0, lower=None, strict=False,
-                                               allow_scalar=False)
         vmax = _positive("max_speed", max_speed)
         wmax = _positive("max_angular_rate", max_angular_rate)
-        if x0_t is not None:
-            check_inside("x0", np.asarray(x0_t), vmax, wmax)
+        corner_v, corner_w = task.box_corners_speed()
+        x0 = getattr(task, "x0", None)
+        if x0 is None and (corner_v > vmax or corner_w > wmax):
+            raise ValueError(
+                f"init_state_high reaches |v| = {corner_v:.3g} m/s, |ω| = {corner_w:.3g} rad/s "
+                f"at its corners, beyond the lost-control limits (max_speed = {vmax}, "
+                f"max_angular_rate = {wmax}): episodes would start lost")
+        if hasattr(task, "check_box"):
+            task.check_box()
+        if x0 is not None:
+            check_inside("x0", np.asarray(x0), vmax, wmax)
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
         suite = SensorSuite() if sensors is None else sensors
         if not isinstance(suite, SensorSuite):
             raise ValueError(f"sensors must be an auv_gym.sensors.SensorSuite, "
                              f"got {type(sensors).__name__}")
+        psuite = PoseSensorSuite() if pose_sensors is None else pose_sensors
+        if not isinstance(psuite, PoseSensorSuite):
+            raise ValueError(f"pose_sensors must be an auv_gym.envs.sensing.PoseSensorSuite, "
+                             f"got {type(pose_sensors).__name__}")
         return cls(
             vehicle=veh, noise=model, noise_name=noise_name, scheme=scheme, control_dt=dt,
-            substeps=int(substeps), tau_max=tmax, state_weights=weights, action_weight=lam,
-            init_state_high=high, x0=x0_t, max_speed=vmax, max_angular_rate=wmax,
-            obs_mode=obs_mode, sensors=suite, disturbance=as_disturbance(disturbance),
+            substeps=int(substeps), tau_max=tmax, thruster_max=fmax, actuation=act,
+            action_weight=lam, max_speed=vmax, max_angular_rate=wmax, obs_mode=obs_mode,
+            sensors=suite, pose_sensors=psuite, disturbance=as_disturbance(disturbance),
+            task=task, env_id=env_id,
         )
 
     # ----- derived quantities -------------------------------------------------------------
@@ -241,9 +284,13 @@ class StabilizeConfig:
             arrs.update(
                 inv_scale=inv_scale, c=c, g_add=g_add, g_rel=g_rel,
                 ou_a=np.ascontiguousarray(ou_a), ou_b=np.ascontiguousarray(ou_b),
-                tau_max=np.asarray(self.tau_max), weights=np.asarray(self.state_weights),
-                init_high=np.asarray(self.init_state_high),
+                tau_max=np.asarray(self.tau_max),
+                act_matrix=np.ascontiguousarray(self.actuation.matrix),
             )
+            if hasattr(self.task, "weights"):
+                arrs["weights"] = np.asarray(self.task.weights)
+            if hasattr(self.task, "init_high"):
+                arrs["init_high"] = np.asarray(self.task.init_high)
         return arrs[name]
 
     @property
@@ -263,8 +310,33 @@ class StabilizeConfig:
         return normals_per_substep(self.has_noise, self.scheme_id, self.has_disturbance)
 
     @property
+    def sensor_mode(self) -> bool:
+        return self.obs_mode == "sensors"
+
+    @property
+    def pose_sensor_mode(self) -> bool:
+        return self.sensor_mode and self.task.uses_pose
+
+    @property
+    def sensor_normals(self) -> int:
+        """Standard normals the sensors draw per control step (0 in state mode)."""
+        if not self.sensor_mode:
+            return 0
+        return STATE_DIM + (POSE_SENSOR_NORMALS if self.task.uses_pose else 0)
+
+    @property
+    def task_obs_dim(self) -> int:
+        return len(self.task.obs_names())
+
+    @property
     def obs_dim(self) -> int:
-        return 2 * STATE_DIM if self.obs_mode == "sensors" else STATE_DIM
+        if not self.sensor_mode:
+            return self.task_obs_dim
+        return self.task_obs_dim + STATE_DIM + (len(POSE_FLAGS) if self.task.uses_pose else 0)
+
+
+#: The historical name of :class:`EnvConfig` (AUVStabilize's configuration).
+StabilizeConfig = EnvConfig
 
 
 def check_inside(name: str, x0: Array, max_speed: float, max_rate: float) -> None:

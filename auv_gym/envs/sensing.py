@@ -12,6 +12,9 @@ observation is informative. A switched-off sensor reads 0 and is never fresh.
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
 from auv_gym.dynamics import STATE_DIM, Array
@@ -72,3 +75,87 @@ class HeldSensors:
             xs = traj[rows, j[rows]]
             self.readings[np.ix_(rows, idx)] = xs[:, idx] + sigma * z[rows][:, idx]
             self.fresh[np.ix_(rows, idx)] = True
+
+
+# ----- pose sensors of the pose tasks ------------------------------------------------------
+#: Freshness flags the pose sensors add to a pose task's sensor observation.
+POSE_FLAGS = ("position_fix_fresh", "depth_fresh", "ahrs_fresh")
+#: Standard normals the pose sensors draw per control step: 2 (fix N, E), 1 (depth), 3 (AHRS).
+POSE_SENSOR_NORMALS = 6
+
+
+@dataclass(frozen=True)
+class PoseSensorSuite:
+    """The pose sensors of the pose tasks' ``obs_mode="sensors"`` (rates Hz, noise σ).
+
+    - position fix (acoustic, USBL-like) of north and east: ``fix_rate_hz`` = 1 Hz,
+      σ = ``fix_sigma`` = 0.1 m per axis;
+    - depth sensor (pressure) of down: ``depth_rate_hz`` = 10 Hz, σ = 0.02 m;
+    - attitude and heading reference (AHRS): ``ahrs_rate_hz`` = 20 Hz, the attitude
+      rotated by a random rotation vector of σ = ``ahrs_sigma`` = 0.01 rad per axis.
+
+    A sample instant ``k / f`` that falls in a control step ``(t, t + Δ]`` is served by the
+    pose at the step's end (the pose is integrated per substep but kept per step), and the
+    reading is held until the next sample; at reset each sensor reads the initial pose.
+    """
+
+    fix_rate_hz: float = 1.0
+    fix_sigma: float = 0.1
+    depth_rate_hz: float = 10.0
+    depth_sigma: float = 0.02
+    ahrs_rate_hz: float = 20.0
+    ahrs_sigma: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("fix_rate_hz", "fix_sigma", "depth_rate_hz", "depth_sigma",
+                     "ahrs_rate_hz", "ahrs_sigma"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
+                    or v <= 0:
+                raise ValueError(f"PoseSensorSuite.{name} must be a finite number > 0, got {v!r}")
+
+
+class HeldPoseSensors:
+    """Held pose readings of N rows (see :class:`PoseSensorSuite`).
+
+    Attributes:
+        position: (N, 3) NED position estimate (north, east from the fix; down from depth).
+        quaternion: (N, 4) attitude estimate (AHRS).
+        fresh: (N, 3) bool, per :data:`POSE_FLAGS`.
+    """
+
+    def __init__(self, suite: PoseSensorSuite, num_rows: int, control_dt: float) -> None:
+        self.suite = suite
+        self.control_dt = control_dt
+        self.position = np.zeros((num_rows, 3))
+        self.quaternion = np.zeros((num_rows, 4))
+        self.quaternion[:, 0] = 1.0
+        self.fresh = np.zeros((num_rows, 3), dtype=bool)
+
+    def _read(self, rows: Array, pose: Array, z: Array, which: Array) -> None:
+        from auv_gym.envs.kinematics import quat_exp, quat_multiply
+
+        s = self.suite
+        fix, dep, ahrs = which[:, 0], which[:, 1], which[:, 2]
+        r = rows[fix]
+        self.position[r, :2] = pose[fix, :2] + s.fix_sigma * z[fix, 0:2]
+        r = rows[dep]
+        self.position[r, 2] = pose[dep, 2] + s.depth_sigma * z[dep, 2]
+        r = rows[ahrs]
+        self.quaternion[r] = quat_multiply(pose[ahrs, 3:], quat_exp(s.ahrs_sigma * z[ahrs, 3:6]))
+        self.fresh[rows] = which
+
+    def reset_rows(self, rows: Array, pose: Array, z: Array) -> None:
+        """Initial readings of the poses (R, 7) of rows, normals z (R, 6)."""
+        self._read(np.asarray(rows), pose, z, np.ones((len(rows), 3), dtype=bool))
+
+    def update(self, steps_before: Array, pose: Array, z: Array) -> None:
+        """Sample over the control step just taken (poses (N, 7) at its end, z (N, 6))."""
+        t0 = steps_before * self.control_dt
+        t1 = (steps_before + 1) * self.control_dt
+        s = self.suite
+        which = np.stack([
+            np.floor(t1 * f + _TICK_TOL) > np.floor(t0 * f + _TICK_TOL)
+            for f in (s.fix_rate_hz, s.depth_rate_hz, s.ahrs_rate_hz)], axis=1)
+        self.fresh[:] = False
+        self._read(np.arange(pose.shape[0]), pose, z, which)

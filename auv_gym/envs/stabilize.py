@@ -1,102 +1,34 @@
-"""``AUVStabilize-v0``: bring the tumbling, noise-driven vehicle of the paper to rest (SPEC §7)."""
+"""``AUVStabilize-v0``: bring the tumbling, noise-driven vehicle of the paper to rest (SPEC §7).
+
+The env is :class:`~auv_gym.envs.single.AUVEnv` over the task
+:class:`~auv_gym.envs.tasks.stabilize.StabilizeTask`; this module keeps its historical
+name (and re-exports the helpers that used to live here).
+"""
 
 from __future__ import annotations
 
-import math
-import os
-from typing import TYPE_CHECKING, Any
+from typing import ClassVar
 
-import gymnasium as gym
-import numpy as np
-import numpy.typing as npt
-from gymnasium import spaces
-
-from auv_gym.dynamics import STATE_DIM, STATE_NAMES, Array
-from auv_gym.envs.config import StabilizeConfig, parse_x0
-from auv_gym.envs.kernel import advance
-from auv_gym.envs.kinematics import IDENTITY_QUATERNION
-from auv_gym.envs.sensing import HeldSensors
-
-if TYPE_CHECKING:
-    from auv_gym.rerun_log import EpisodeRecorder
-
-#: Observation bounds are this factor times the lost-control limits.
-OBS_LIMIT_FACTOR = 2.0
-
-#: Render modes: ``"rerun"`` writes each episode to its own Rerun recording.
-RENDER_MODES = ("rerun",)
-#: Default folder of the ``render_mode="rerun"`` recordings (``rerun_dir``).
-DEFAULT_RERUN_DIR = "runs/rerun"
-#: Default number of steps between two flushes of the open episode (``rerun_flush_every``).
-DEFAULT_RERUN_FLUSH_EVERY = 100
+from auv_gym.envs.recording import (  # noqa: F401  (re-exported)
+    DEFAULT_RERUN_DIR,
+    DEFAULT_RERUN_FLUSH_EVERY,
+    RENDER_MODES,
+    check_render_args,
+)
+from auv_gym.envs.single import (  # noqa: F401  (re-exported)
+    AUVEnv,
+    FastStabilizeOutputs,
+    action_space,
+    check_action,
+    make_recorder,
+    obs_names,
+    observation_bounds,
+    observation_space,
+)
+from auv_gym.envs.tasks.base import OBS_LIMIT_FACTOR  # noqa: F401  (re-exported)
 
 
-def observation_bounds(cfg: StabilizeConfig) -> tuple[Array, Array]:
-    """(low, high) float32 bounds of the observation (see the env docstring).
-
-    The state components are bounded by twice the lost-control limits (±10 m/s, ±10 rad/s
-    by default); an episode ends before they are reached, so the clip to them binds only in
-    a pathological terminal step. Freshness flags lie in [0, 1].
-    """
-    lim = np.array([cfg.max_speed] * 3 + [cfg.max_angular_rate] * 3) * OBS_LIMIT_FACTOR
-    if cfg.obs_mode == "sensors":
-        low = np.r_[-lim, np.zeros(STATE_DIM)]
-        high = np.r_[lim, np.ones(STATE_DIM)]
-    else:
-        low, high = -lim, lim
-    return low.astype(np.float32), high.astype(np.float32)
-
-
-def observation_space(cfg: StabilizeConfig) -> spaces.Box:
-    """The single-env observation space of a configuration (see the env docstring)."""
-    low, high = observation_bounds(cfg)
-    return spaces.Box(low, high, dtype=np.float32)
-
-
-def obs_names(cfg: StabilizeConfig) -> list[str]:
-    """Names of the observation components (entities ``obs/<name>`` of a recording)."""
-    if cfg.obs_mode == "sensors":
-        return [f"{n}_reading" for n in STATE_NAMES] + [f"{n}_fresh" for n in STATE_NAMES]
-    return list(STATE_NAMES)
-
-
-def check_render_args(render_mode: Any, rerun_dir: Any, rerun_flush_every: Any) -> None:
-    """Validate ``render_mode``, ``rerun_dir`` and ``rerun_flush_every`` (ValueError names it)."""
-    if render_mode is not None and render_mode not in RENDER_MODES:
-        raise ValueError(f"render_mode must be None or one of {list(RENDER_MODES)}, got "
-                         f"{render_mode!r}")
-    if not isinstance(rerun_dir, str | os.PathLike) or not str(rerun_dir):
-        raise ValueError(f"rerun_dir must be a non-empty path, got {rerun_dir!r}")
-    if isinstance(rerun_flush_every, bool) or not isinstance(rerun_flush_every, int | np.integer) \
-            or rerun_flush_every < 1:
-        raise ValueError(f"rerun_flush_every must be an integer >= 1, got "
-                         f"{rerun_flush_every!r}")
-
-
-def make_recorder(cfg: StabilizeConfig, rerun_dir: str | os.PathLike[str],
-                  flush_every: int) -> EpisodeRecorder:
-    """The per-episode Rerun recorder of ``render_mode="rerun"`` (imports no Rerun yet)."""
-    from auv_gym.rerun_log import EpisodeRecorder
-
-    return EpisodeRecorder(rerun_dir, "episode", blueprint="episode",
-                           flush_every=int(flush_every), obs_names=obs_names(cfg))
-
-
-def action_space() -> spaces.Box:
-    return spaces.Box(-1.0, 1.0, shape=(STATE_DIM,), dtype=np.float32)
-
-
-def check_action(action: npt.ArrayLike, shape: tuple[int, ...]) -> Array:
-    """Validate and clip a normalized action: NaN/inf raise ValueError, the rest is clipped."""
-    a = np.asarray(action, dtype=np.float64)
-    if a.shape != shape:
-        raise ValueError(f"action must have shape {shape}, got {a.shape}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
-    return np.clip(a, -1.0, 1.0)
-
-
-class AUVStabilizeEnv(gym.Env[np.ndarray, np.ndarray]):
+class AUVStabilizeEnv(FastStabilizeOutputs, AUVEnv):
     r"""Stabilize the stochastic 6-DOF underwater vehicle of the paper at rest.
 
     ## Description
@@ -261,182 +193,4 @@ class AUVStabilizeEnv(gym.Env[np.ndarray, np.ndarray]):
       and info are unchanged.
     """
 
-    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES),  # noqa: RUF012
-                                "render_fps": 10}
-
-    def __init__(self, render_mode: str | None = None, *,
-                 rerun_dir: str | os.PathLike[str] = DEFAULT_RERUN_DIR,
-                 rerun_flush_every: int = DEFAULT_RERUN_FLUSH_EVERY, **kwargs: Any) -> None:
-        check_render_args(render_mode, rerun_dir, rerun_flush_every)
-        self.render_mode = render_mode
-        self.config = cfg = StabilizeConfig.from_kwargs(**kwargs)
-        self._recorder = (make_recorder(cfg, rerun_dir, rerun_flush_every)
-                          if render_mode == "rerun" else None)
-        self.observation_space = observation_space(cfg)
-        self.action_space = action_space()
-        self._obs_low, self._obs_high = observation_bounds(cfg)
-
-        self._inv_scale = cfg.array("inv_scale")
-        self._c = cfg.array("c")
-        self._g_add = cfg.array("g_add")
-        self._g_rel = cfg.array("g_rel")
-        self._ou_a = cfg.array("ou_a")
-        self._ou_b = cfg.array("ou_b")
-        self._tau_max = cfg.array("tau_max")
-        self._weights = cfg.array("weights")
-        self._scheme = cfg.scheme_id
-        self._has_noise = cfg.has_noise
-        self._has_dist = cfg.has_disturbance
-        self._sensor_mode = cfg.obs_mode == "sensors"
-        self._h = cfg.h
-        self._n_sub = cfg.substeps
-        k = cfg.normals_per_substep
-        self._n_kernel = cfg.substeps * k
-        self._n_sensor = STATE_DIM if self._sensor_mode else 0
-        self._z_shape = (1, cfg.substeps, k)
-
-        self._x = np.zeros((1, STATE_DIM))
-        self._pose = np.zeros((1, 7))
-        self._dist = np.zeros((1, STATE_DIM))
-        self._dist_mean = np.zeros((1, STATE_DIM))
-        self._tau = np.zeros((1, STATE_DIM))
-        self._traj = np.zeros((1, cfg.substeps + 1, STATE_DIM) if self._sensor_mode
-                              else (1, 1, STATE_DIM))
-        self._sensors = HeldSensors(cfg.sensors, 1, cfg.control_dt, cfg.substeps)
-        self._steps = 0
-        self._lost = False
-        self._ready = False
-
-    # ----- Gymnasium API --------------------------------------------------------------------
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
-        cfg = self.config
-        rng = self.np_random
-        x0 = None
-        if options:
-            unknown = set(options) - {"x0"}
-            if unknown:
-                raise ValueError(f"unknown reset options {sorted(unknown)}; known: ['x0']")
-            if options.get("x0") is not None:
-                x0 = parse_x0(options["x0"], cfg.max_speed, cfg.max_angular_rate)
-        if x0 is None and cfg.x0 is not None:
-            x0 = np.asarray(cfg.x0)
-        if x0 is None:
-            high = cfg.array("init_high")
-            x0 = rng.uniform(-high, high)
-        self._x[0] = x0
-        self._pose[0, :3] = 0.0
-        self._pose[0, 3:] = IDENTITY_QUATERNION
-        self._tau[:] = 0.0
-        if self._has_dist:
-            self._dist[0] = cfg.disturbance.stationary(rng.standard_normal(STATE_DIM))
-        self._dist_mean[:] = self._dist
-        if self._sensor_mode:
-            self._sensors.reset_rows(np.array([0]), self._x, rng.standard_normal((1, STATE_DIM)))
-        self._steps = 0
-        self._lost = False
-        self._ready = True
-        obs, info = self._obs(), self._info()
-        if self._recorder is not None:  # ends (writes) an episode cut short first
-            self._recorder.begin(time=info["time"], state=info["state"], obs=obs,
-                                 position_ned=info["position_ned"],
-                                 quaternion=info["quaternion"])
-        return obs, info
-
-    def step(
-        self, action: npt.ArrayLike
-    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if not self._ready:
-            raise RuntimeError("call reset() before step()")
-        a = check_action(action, (STATE_DIM,))
-        tau = self._tau
-        np.multiply(a, self._tau_max, out=tau[0])
-        n_k = self._n_kernel
-        z = self.np_random.standard_normal(n_k + self._n_sensor)
-        advance(
-            self._x, self._pose, self._dist, tau, z[:n_k].reshape(self._z_shape), self._h,
-            self._n_sub, self._inv_scale, self._c, self._g_add, self._g_rel, self._scheme,
-            self._has_noise, self._ou_a, self._ou_b, self._has_dist, self._dist_mean,
-            self._traj, self._sensor_mode,
-        )
-        x = self._x[0]
-        if self._sensor_mode:
-            self._sensors.update(np.array([self._steps]), self._traj, z[n_k:].reshape(1, -1))
-        self._steps += 1
-        v0, v1, v2, w0, w1, w2 = x.tolist()
-        speed = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        rate = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-        if not (math.isfinite(speed) and math.isfinite(rate)):
-            self._ready = False
-            raise FloatingPointError(
-                "the state became non-finite in one control step; the configuration "
-                "(control_dt, substeps, tau_max, noise) is too coarse or too strong"
-            )
-        cfg = self.config
-        self._lost = terminated = speed > cfg.max_speed or rate > cfg.max_angular_rate
-        reward = -(float(self._weights @ (x * x)) + cfg.action_weight * float(a @ a))
-        obs, info = self._obs(), self._info()
-        if self._recorder is not None:
-            self._recorder.step(action=a, reward=reward, tau=info["tau"], time=info["time"],
-                                state=info["state"], obs=obs,
-                                position_ned=info["position_ned"],
-                                quaternion=info["quaternion"])
-            if terminated:
-                self._recorder.end()
-        return obs, reward, terminated, False, info
-
-    def render(self) -> None:
-        """``"rerun"``: send the open episode's new steps to its file and flush it; None.
-
-        The recordings are written as the episodes run (see Rendering in the class
-        docstring); ``render()`` only forces the open episode to disk now. With
-        ``render_mode=None`` it does nothing. Returns None in both modes.
-        """
-        if self._recorder is not None:
-            self._recorder.flush()
-
-    def close(self) -> None:
-        """Finish the open episode's recording (``render_mode="rerun"``), if any."""
-        if self._recorder is not None:
-            self._recorder.close()
-        super().close()
-
-    @property
-    def recordings(self) -> list[Any]:
-        """Paths of the finished episode recordings (``render_mode="rerun"``; else empty)."""
-        return [] if self._recorder is None else list(self._recorder.paths)
-
-    # ----- helpers -----------------------------------------------------------------------
-    def _obs(self) -> np.ndarray:
-        if self._sensor_mode:
-            s = self._sensors
-            obs = np.concatenate([s.readings[0], s.fresh[0]]).astype(np.float32)
-        else:
-            obs = self._x[0].astype(np.float32)
-        return np.clip(obs, self._obs_low, self._obs_high, out=obs)
-
-    def _info(self) -> dict[str, Any]:
-        pose = self._pose[0]
-        info: dict[str, Any] = {
-            "state": self._x[0].copy(),
-            "time": self._steps * self.config.control_dt,
-            "tau": self._tau[0].copy(),
-            "position_ned": pose[:3].copy(),
-            "quaternion": pose[3:].copy(),
-            "lost_control": self._lost,
-        }
-        if self._has_dist:
-            info["disturbance"] = self._dist_mean[0].copy()
-        if self._sensor_mode:
-            info["sensors"] = {
-                "readings": self._sensors.readings[0].copy(),
-                "fresh": self._sensors.fresh[0].copy(),
-            }
-        return info
-
-    @property
-    def state(self) -> Array:
-        """The true state (a copy), float64 (6,)."""
-        return self._x[0].copy()
+    env_id: ClassVar[str] = "AUVStabilize-v0"
