@@ -9,7 +9,6 @@ import pytest
 
 import auv_gym  # noqa: F401
 from auv_gym.control import (
-    CONTROLLERS,
     FeedbackLinearizingController,
     LQRController,
     ZeroController,
@@ -59,7 +58,7 @@ def test_from_env_reads_the_env_configuration():
         make_controller("pid", env)
 
 
-@pytest.mark.parametrize("name", list(CONTROLLERS))
+@pytest.mark.parametrize("name", ["zero", "lqr", "fl"])
 def test_controllers_respect_actuator_limits(name):
     ctrl = make_controller(name, gym.make(ENV_ID))
     rng = np.random.default_rng(0)
@@ -77,7 +76,7 @@ def test_controllers_respect_actuator_limits(name):
 def test_sensor_observations_use_the_held_readings():
     env = gym.make(ENV_ID, obs_mode="sensors")
     obs, info = env.reset(seed=3)
-    for name in CONTROLLERS:
+    for name in ("zero", "lqr", "fl"):
         ctrl = make_controller(name, env)
         np.testing.assert_array_equal(ctrl.select_action(obs, info),
                                       ctrl.select_action(obs[:6]))

@@ -1,34 +1,21 @@
-"""``auv-gym evaluate``: run a policy on ``AUVStabilize-v0`` and report its metrics.
+"""``auv-gym evaluate``: run a policy on a task of the suite and report its metrics.
 
-    auv-gym evaluate --policy zero|lqr|fl|FILE.zip --episodes N --seed S [--noise NOISE]
-                     [--obs MODE] [--json]
+    auv-gym evaluate --policy NAME|FILE.zip [--task ID] [--actuation NAME] [--obs MODE]
+                     [--episodes N] [--seed S] [--noise NOISE] [--json]
 
-Episode k (k = 0 … N-1) is reset with seed S + k. The metrics (also in ``--help``):
-
-- ``mean_return``: mean over episodes of the undiscounted return Σ_t r_t.
-- ``std_return``: sample standard deviation (ddof = 1) of the returns.
-- ``ci95``: ``[lo, hi]``, the two-sided 95 % Student-t interval of the mean return,
-  ``mean ± t_{0.975, N-1} · std / √N`` (hence N ≥ 2).
-- ``failure_rate``: fraction of episodes that ended by lost control (terminated).
-- ``rms_error``: RMS of the weighted state error over all steps of all episodes,
-  ``sqrt(mean_t Σ_i w_i x_i(t)²)`` with the env's reward weights w and the true state
-  after each step (so it is comparable across observation modes).
-- ``control_energy``: mean over episodes of ``Σ_t |tau_t|² Δt`` (tau the commanded
-  forces and moments in N and N·m, Δt the control step), in N²·s (mixed with (N·m)²·s).
-
-``--noise``: ``paper-low``, ``paper-high`` (default), ``rough-sea``, ``none`` (additive
-presets, SPEC §1); ``force-proportional`` (relative coefficients 0.05 /√Hz on every axis,
-:data:`auv_gym.envs.config.DEFAULT_NOISE_REL`); ``correlated`` (the ``paper-high`` white
-noise plus an Ornstein–Uhlenbeck disturbance with stationary std 10 % of ``tau_max``, i.e.
-2 N and 0.1 N·m, and correlation time 2 s: :data:`CORRELATED_DISTURBANCE`).
-
-Policies are looked up by :func:`load_policy`: the classical controllers by name, saved
-stable-baselines3 models (``--policy path/to/model.zip``) through :mod:`baselines.policy`.
+Episode k (k = 0 … N-1) is reset with seed S + k. The metrics, the noise scenarios and
+policy loading are library code (:mod:`auv_gym.evaluation`, defined there and in
+``--help``); this module is the command line around them and re-exports ``ENV_ID``,
+``env_kwargs_for_noise``, ``evaluate_policy`` and ``load_policy`` for older callers.
+``--task`` choices come from :data:`auv_gym.envs.tasks.TASKS`, ``--actuation`` from
+:data:`auv_gym.envs.actuation.ACTUATIONS`, ``--policy`` names from
+:data:`auv_gym.control.CONTROLLERS`; a controller that cannot serve the combination says
+why (exit 2).
 
 ``--rerun FILE.rrd`` also writes the first ``--rerun-episodes`` K episodes (default 1) to
 one Rerun recording, episode k under the entity prefix ``episode-<k>/`` (the project's
 episode tree: ``episode-<k>/world/auv``, ``episode-<k>/state/v/vx``, …,
-``episode-<k>/action/X`` (the action as applied, clipped to [-1, 1]),
+``episode-<k>/action/<channel>`` (the action as applied, clipped to [-1, 1]),
 ``episode-<k>/tau/…``, ``episode-<k>/obs/…``, ``episode-<k>/reward``), with one tab per
 episode in its blueprint (:func:`episodes_blueprint`). One file, because the viewer then
 scrubs every episode on the same ``sim_time`` cursor and one ``auv-gym view FILE.rrd``
@@ -38,157 +25,73 @@ opens them all. The metrics are unchanged: the recording only watches the episod
 from __future__ import annotations
 
 import argparse
-import math
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from auv_gym.cli import UsageError, positive_int, print_json
-
-ENV_ID = "AUVStabilize-v0"
-NOISE_CHOICES = ("paper-low", "paper-high", "rough-sea", "none", "force-proportional",
-                 "correlated")
-#: The OU disturbance of ``--noise correlated``: std 10 % of tau_max, correlation time 2 s.
-CORRELATED_DISTURBANCE = {"std": (2.0, 2.0, 2.0, 0.1, 0.1, 0.1), "correlation_time": 2.0}
-RESULT_KEYS = ("policy", "episodes", "mean_return", "std_return", "ci95", "failure_rate",
-               "rms_error", "control_energy")
-
-
-class Policy(Protocol):
-    """Anything with ``select_action(obs, info=None) -> normalized action``."""
-
-    def select_action(self, obs: npt.ArrayLike, info: dict[str, Any] | None = None
-                      ) -> npt.NDArray[Any]: ...
+from auv_gym.evaluation import (  # noqa: F401  (re-exported)
+    CORRELATED_DISTURBANCE,
+    ENV_ID,
+    NOISE_CHOICES,
+    RESULT_KEYS,
+    SCENARIOS,
+    Policy,
+    env_kwargs_for_noise,
+    evaluate_policy,
+    load_policy,
+)
 
 
-def load_policy(name: str, env: Any) -> Policy:
-    """The policy called ``name`` for ``env``.
+def _registries() -> tuple[tuple[str, ...], tuple[str, ...], dict[str, str]]:
+    """The task ids, actuation names and controller help: the CLI's choices."""
+    from auv_gym.control import CONTROLLER_HELP
+    from auv_gym.envs.actuation import ACTUATIONS
+    from auv_gym.envs.tasks import TASKS
 
-    The classical controllers of :mod:`auv_gym.control` (``zero``, ``lqr``, ``fl``), built
-    from the env's configuration, or the path of a saved stable-baselines3 model (a
-    ``.zip``, SAC or PPO, with its VecNormalize statistics beside it), loaded by
-    :func:`baselines.policy.load_sb3_policy` (deterministic actions; needs the ``rl`` extra).
-
-    Raises:
-        ValueError: unknown policy name, or a model file that cannot be loaded.
-    """
-    from auv_gym.control import CONTROLLERS, make_controller
-
-    if name in CONTROLLERS:
-        return make_controller(name, env)
-    if name.endswith(".zip") or "/" in name:
-        try:
-            from baselines.policy import load_sb3_policy
-        except ImportError as e:
-            raise ValueError(f"loading a saved model needs the 'rl' extra ({e})") from None
-        policy = load_sb3_policy(name)
-        obs_dim = env.observation_space.shape[-1]
-        if policy.obs_dim != obs_dim:
-            raise ValueError(f"{name} was trained on {policy.obs_dim}-D observations, the "
-                             f"env gives {obs_dim}-D ones (see --obs)")
-        return policy
-    raise ValueError(f"unknown policy {name!r}; known: {', '.join(CONTROLLERS)} or the "
-                     "path of a saved stable-baselines3 model (.zip)")
-
-
-def env_kwargs_for_noise(noise: str) -> dict[str, Any]:
-    """The ``gymnasium.make`` kwargs of a ``--noise`` value (see the module docstring)."""
-    if noise == "correlated":
-        return {"noise": "paper-high", "disturbance": dict(CORRELATED_DISTURBANCE)}
-    if noise in NOISE_CHOICES:
-        return {"noise": noise}
-    raise ValueError(f"unknown noise {noise!r}; known: {', '.join(NOISE_CHOICES)}")
-
-
-def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
-                    policy_name: str = "") -> dict[str, Any]:
-    """Run ``episodes`` episodes (seeds seed, seed+1, …) and compute the metrics.
-
-    Args:
-        env: a ``gymnasium.make("AUVStabilize-v0", ...)`` env (with its TimeLimit).
-        policy: has ``select_action(obs, info)``.
-        episodes: N >= 2.
-        seed: seed of the first episode.
-        policy_name: reported as ``"policy"``.
-
-    Returns:
-        A dict with :data:`RESULT_KEYS` (JSON-ready Python floats).
-    """
-    from scipy import stats
-
-    if episodes < 2:
-        raise ValueError(f"episodes must be >= 2 (ci95 needs two), got {episodes}")
-    cfg = env.unwrapped.config
-    w = np.asarray(cfg.state_weights)
-    dt = cfg.control_dt
-    returns, energies = [], []
-    failures = 0
-    sq_err_sum, n_steps = 0.0, 0
-    for k in range(episodes):
-        obs, info = env.reset(seed=seed + k)
-        ret, energy = 0.0, 0.0
-        terminated = truncated = False
-        while not (terminated or truncated):
-            action = policy.select_action(obs, info)
-            obs, reward, terminated, truncated, info = env.step(action)
-            ret += float(reward)
-            x = info["state"]
-            sq_err_sum += float(w @ (x * x))
-            n_steps += 1
-            tau = info["tau"]
-            energy += float(tau @ tau) * dt
-        failures += bool(terminated)
-        returns.append(ret)
-        energies.append(energy)
-    r = np.asarray(returns)
-    mean = float(r.mean())
-    std = float(r.std(ddof=1))
-    half = float(stats.t.ppf(0.975, episodes - 1)) * std / math.sqrt(episodes)
-    return {
-        "policy": policy_name,
-        "episodes": episodes,
-        "mean_return": mean,
-        "std_return": std,
-        "ci95": [mean - half, mean + half],
-        "failure_rate": failures / episodes,
-        "rms_error": math.sqrt(sq_err_sum / n_steps),
-        "control_energy": float(np.mean(energies)),
-    }
+    return tuple(TASKS), tuple(ACTUATIONS), CONTROLLER_HELP
 
 
 def add_parser(subparsers: Any) -> None:
+    tasks, actuations, controllers = _registries()
+    scen = "; ".join(f"{k} = {v[1]}" for k, v in SCENARIOS.items())
+    ctl = "; ".join(f"{k} = {v}" for k, v in controllers.items())
     p = subparsers.add_parser(
         "evaluate",
-        help="run a policy on AUVStabilize-v0 and report return, failures, error, energy",
-        description="Run --episodes episodes of AUVStabilize-v0 (episode k reset with seed "
-                    "S+k) under a policy and print its metrics.",
+        help="run a policy on a task of the suite and report return, failures, error, energy",
+        description="Run --episodes episodes of a task (episode k reset with seed S+k) "
+                    "under a policy and print its metrics.",
         epilog=(
             "metrics: mean_return = mean of the undiscounted episode returns; "
             "std_return = their sample standard deviation (ddof=1); "
             "ci95 = [lo, hi], the 95% Student-t interval of the mean return "
             "(mean ± t(0.975, N-1)·std/√N); "
-            "failure_rate = fraction of episodes ended by lost control (|v| > 5 m/s or "
-            "|ω| > 5 rad/s); "
-            "rms_error = sqrt(mean over all steps of Σ w_i x_i²), the RMS weighted state "
-            "error (reward weights w, true state after each step); "
-            "control_energy = mean over episodes of Σ |tau|² Δt (commanded forces N and "
+            "failure_rate = fraction of episodes ended by termination (lost control: "
+            "|v| > 5 m/s or |ω| > 5 rad/s, or the task's failure, e.g. too far from the "
+            "station or the path); "
+            "rms_error = sqrt(mean over all steps of the task's weighted error, the "
+            "reward's state term, e.g. Σ w_i x_i² on AUVStabilize), true state after each "
+            "step; control_energy = mean over episodes of Σ |tau|² Δt (body forces N and "
             "moments N·m, control step Δt). "
-            "--noise correlated = paper-high plus an Ornstein-Uhlenbeck disturbance "
-            "(std 2 N / 0.1 N·m, correlation time 2 s); force-proportional uses relative "
-            "coefficients 0.05 on every axis."
+            f"noise: {scen}. controllers: {ctl}. Ids also work as auv_gym:ID "
+            "(e.g. gymnasium.make('auv_gym:AUVTrack-v0'))."
         ),
     )
-    p.add_argument("--policy", required=True, metavar="zero|lqr|fl|FILE.zip",
-                   help="the policy: a classical controller (zero action, LQR, feedback "
-                        "linearizing) or a saved stable-baselines3 model, e.g. "
-                        "baselines/models/sac_auvstabilize.zip")
+    p.add_argument("--policy", required=True, metavar="|".join(controllers) + "|FILE.zip",
+                   help="the policy: a classical controller or a saved stable-baselines3 "
+                        "model, e.g. baselines/models/sac_auvstabilize.zip")
+    p.add_argument("--task", default=ENV_ID, metavar="|".join(tasks),
+                   help=f"the task (default {ENV_ID})")
+    p.add_argument("--actuation", default="wrench", metavar="|".join(actuations),
+                   help="wrench (6-D force/moment), thrusters (8-thruster vectored layout, "
+                        "per-thruster saturation) or torpedo (surge + fin moments, "
+                        "underactuated); default wrench")
     p.add_argument("--episodes", default="10", metavar="N",
                    help="number of episodes, >= 2 (default 10)")
     p.add_argument("--seed", default="0", metavar="S",
                    help="seed of the first episode; episode k uses S+k (default 0)")
     p.add_argument("--noise", default="paper-high", metavar="|".join(NOISE_CHOICES),
-                   help="process noise (default paper-high, eq. 10)")
+                   help="process noise scenario (default paper-high, eq. 10)")
     p.add_argument("--obs", default="state", metavar="state|sensors",
                    help="observation mode of the env (default state)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -208,10 +111,9 @@ def _int(option: str, text: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    import gymnasium as gym
+    from auv_gym.evaluation import make_env
 
-    import auv_gym  # noqa: F401  (registers the env)
-
+    tasks, actuations, _ = _registries()
     episodes = positive_int("--episodes", args.episodes, minimum=2)
     seed = _int("--seed", args.seed)
     if seed < 0:
@@ -221,8 +123,14 @@ def run(args: argparse.Namespace) -> int:
                          f"got {args.noise!r}")
     if args.obs not in ("state", "sensors"):
         raise UsageError(f"--obs: expected state or sensors, got {args.obs!r}")
+    task = args.task[len("auv_gym:"):] if args.task.startswith("auv_gym:") else args.task
+    if task not in tasks:
+        raise UsageError(f"--task: expected one of {', '.join(tasks)}, got {args.task!r}")
+    if args.actuation not in actuations:
+        raise UsageError(f"--actuation: expected one of {', '.join(actuations)}, "
+                         f"got {args.actuation!r}")
     rerun, rerun_k = _rerun_args(args, episodes)
-    env = gym.make(ENV_ID, obs_mode=args.obs, **env_kwargs_for_noise(args.noise))
+    env = make_env(task, args.actuation, args.obs, args.noise)
     try:
         policy = load_policy(args.policy, env)
     except ValueError as e:
@@ -232,17 +140,19 @@ def run(args: argparse.Namespace) -> int:
     res = evaluate_policy(env, policy, episodes, seed, policy_name=args.policy)
     env.close()
     if rerun is not None:
-        from auv_gym.envs.stabilize import obs_names
+        from auv_gym.envs.single import obs_names
 
+        cfg = env.unwrapped.config
         write_recording(rerun, env.buffers, seed,
-                        f"auv-gym evaluate: {args.policy}, noise {args.noise}, obs {args.obs}",
-                        obs_names(env.unwrapped.config))
+                        f"auv-gym evaluate: {task}, {args.actuation}, {args.policy}, "
+                        f"noise {args.noise}, obs {args.obs}",
+                        obs_names(cfg), list(cfg.actuation.channels))
     if args.json:
         print_json(res)
         return 0
     lo, hi = res["ci95"]
-    print(f"AUVStabilize-v0, policy {args.policy}, noise {args.noise}, obs {args.obs}, "
-          f"{episodes} episodes from seed {seed}")
+    print(f"{task}, actuation {args.actuation}, policy {args.policy}, noise {args.noise}, "
+          f"obs {args.obs}, {episodes} episodes from seed {seed}")
     rows = [
         ("mean_return", f"{res['mean_return']:.4f}"),
         ("std_return", f"{res['std_return']:.4f}"),
@@ -324,7 +234,8 @@ def episodes_blueprint(prefixes: list[str], names: list[str]) -> Any:
 
 
 def write_recording(path: Any, buffers: list[Any], seed: int, name: str,
-                    obs_names: list[str] | None = None) -> Any:
+                    obs_names: list[str] | None = None,
+                    action_names: list[str] | None = None) -> Any:
     """Episode k of ``buffers`` (reset with seed ``seed + k``) under ``episode-<k>/``.
 
     Raises:
@@ -339,7 +250,9 @@ def write_recording(path: Any, buffers: list[Any], seed: int, name: str,
         with rl.Recording(path, blueprint=episodes_blueprint(prefixes, names),
                           recording_name=name) as rec:
             for prefix, buf in zip(prefixes, buffers, strict=True):
-                buf.log(rec, prefix=prefix, obs_names=obs_names)
+                extra = {} if action_names in (None, ["X", "Y", "Z", "K", "M", "N"]) \
+                    else {"action_names": action_names}
+                buf.log(rec, prefix=prefix, obs_names=obs_names, **extra)
     except OSError as e:
         raise write_failed("--rerun", path, e) from None
     return path

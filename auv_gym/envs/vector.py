@@ -145,13 +145,15 @@ class AUVVectorEnv(VectorEnv):
         check_render_args(render_mode, rerun_dir, rerun_flush_every)
         if not isinstance(parallel, bool):
             raise ValueError(f"parallel must be True or False, got {parallel!r}")
+        alias = {"next-step": AutoresetMode.NEXT_STEP, "same-step": AutoresetMode.SAME_STEP}
         try:
-            mode = AutoresetMode(autoreset_mode)
+            mode = alias.get(autoreset_mode) if isinstance(autoreset_mode, str) else None
+            mode = mode or AutoresetMode(autoreset_mode)
         except ValueError:
             mode = None
         if mode not in AUTORESET_MODES:
-            raise ValueError(f"autoreset_mode must be one of "
-                             f"{[m.value for m in AUTORESET_MODES]}, got {autoreset_mode!r}")
+            raise ValueError(f"autoreset_mode must be 'next-step' or 'same-step' (or an "
+                             f"AutoresetMode of those), got {autoreset_mode!r}")
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.render_mode = render_mode

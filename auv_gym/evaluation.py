@@ -1,0 +1,185 @@
+"""Evaluation as library code: noise scenarios, policy loading, :func:`evaluate_policy`.
+
+What ``auv-gym evaluate``, ``scripts/suite_table.py`` and ``baselines/evaluate_table.py``
+share. Nothing here imports the CLI or ``baselines`` at import time; saved models are
+loaded behind one function, :func:`load_file_policy`.
+
+Metrics of :func:`evaluate_policy` (episode k reset with seed ``seed + k``):
+
+- ``mean_return``: mean over episodes of the undiscounted return Σ_t r_t.
+- ``std_return``: sample standard deviation (ddof = 1) of the returns.
+- ``ci95``: ``[lo, hi]``, the two-sided 95 % Student-t interval of the mean return,
+  ``mean ± t_{0.975, N-1} · std / √N`` (hence N ≥ 2).
+- ``failure_rate``: fraction of episodes that ended by termination (lost control, or the
+  task's own failure such as leaving the station or the path).
+- ``rms_error``: RMS of the task's weighted error over all steps of all episodes,
+  ``sqrt(mean_t c(x_t))`` with ``c`` the reward's state term (AUVStabilize: Σ_i w_i x_i²),
+  of the true state after each step (so it is comparable across observation modes).
+- ``control_energy``: mean over episodes of ``Σ_t |tau_t|² Δt`` (tau the body forces and
+  moments the actuators produce, N and N·m, Δt the control step), in N²·s.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+#: The default task.
+ENV_ID = "AUVStabilize-v0"
+
+#: The OU disturbance of the ``correlated`` scenario: std 10 % of tau_max, correlation 2 s.
+CORRELATED_DISTURBANCE = {"std": (2.0, 2.0, 2.0, 0.1, 0.1, 0.1), "correlation_time": 2.0}
+
+#: Noise scenarios (``--noise``): name -> (make keywords, one-line description).
+SCENARIOS: dict[str, tuple[dict[str, Any], str]] = {
+    "paper-low": ({"noise": "paper-low"}, "the paper's first additive noise set, eq. 10"),
+    "paper-high": ({"noise": "paper-high"}, "the paper's second additive set, eq. 10 "
+                                            "(default)"),
+    "rough-sea": ({"noise": "rough-sea"}, "a stronger additive preset"),
+    "none": ({"noise": "none"}, "no process noise"),
+    "force-proportional": ({"noise": "force-proportional"},
+                           "actuator noise, relative coefficients 0.05/√Hz on every axis"),
+    "correlated": ({"noise": "paper-high", "disturbance": CORRELATED_DISTURBANCE},
+                   "paper-high plus an Ornstein-Uhlenbeck disturbance (std 2 N / 0.1 N·m, "
+                   "correlation time 2 s)"),
+}
+NOISE_CHOICES = tuple(SCENARIOS)
+RESULT_KEYS = ("policy", "episodes", "mean_return", "std_return", "ci95", "failure_rate",
+               "rms_error", "control_energy")
+
+
+class Policy(Protocol):
+    """Anything with ``select_action(obs, info=None) -> normalized action``."""
+
+    def select_action(self, obs: npt.ArrayLike, info: dict[str, Any] | None = None
+                      ) -> npt.NDArray[Any]: ...
+
+
+def env_kwargs_for_noise(noise: str) -> dict[str, Any]:
+    """The ``gymnasium.make`` keywords of a noise scenario (see :data:`SCENARIOS`)."""
+    try:
+        kwargs, _ = SCENARIOS[noise]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown noise {noise!r}; known: {', '.join(SCENARIOS)}") from None
+    out = dict(kwargs)
+    if "disturbance" in out:
+        out["disturbance"] = dict(out["disturbance"])
+    return out
+
+
+def load_file_policy(path: str) -> Any:
+    """A saved stable-baselines3 model as a policy (the one place that loads model files).
+
+    Imports the loader lazily (needs the ``rl`` extra). Raises ValueError when it cannot.
+    """
+    try:
+        from baselines.policy import load_sb3_policy
+    except ImportError as e:
+        raise ValueError(f"loading a saved model needs the 'rl' extra ({e})") from None
+    return load_sb3_policy(path)
+
+
+def load_policy(name: str, env: Any) -> Policy:
+    """The policy called ``name`` for ``env``.
+
+    The classical controllers of :mod:`auv_gym.control` (:data:`~auv_gym.control.CONTROLLERS`),
+    built from the env's configuration, or the path of a saved stable-baselines3 model
+    (a ``.zip``), loaded by :func:`load_file_policy` (deterministic actions).
+
+    Raises:
+        ValueError: unknown policy name, a controller that cannot serve this env (it says
+            why), or a model file that cannot be loaded or does not fit the env.
+    """
+    from auv_gym.control import CONTROLLERS, make_controller
+
+    if name in CONTROLLERS:
+        return make_controller(name, env)
+    if name.endswith(".zip") or "/" in name:
+        policy = load_file_policy(name)
+        obs_dim = env.observation_space.shape[-1]
+        if policy.obs_dim != obs_dim:
+            raise ValueError(f"{name} was trained on {policy.obs_dim}-D observations, the "
+                             f"env gives {obs_dim}-D ones (see --obs, --task)")
+        act_dim = env.action_space.shape[-1]
+        model_act = getattr(policy, "action_dim", act_dim)
+        if model_act != act_dim:
+            raise ValueError(f"{name} acts with {model_act}-D actions, the env takes "
+                             f"{act_dim}-D ones (see --actuation)")
+        return policy
+    raise ValueError(f"unknown policy {name!r}; known: {', '.join(CONTROLLERS)} or the "
+                     "path of a saved stable-baselines3 model (.zip)")
+
+
+def make_env(task: str = ENV_ID, actuation: str = "wrench", obs: str = "state",
+             noise: str = "paper-high", **kwargs: Any) -> Any:
+    """``gymnasium.make(task, actuation=…, obs_mode=…, **scenario keywords, **kwargs)``."""
+    import gymnasium as gym
+
+    import auv_gym  # noqa: F401  (registers the ids)
+
+    return gym.make(task, actuation=actuation, obs_mode=obs, **env_kwargs_for_noise(noise),
+                    **kwargs)
+
+
+def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
+                    policy_name: str = "") -> dict[str, Any]:
+    """Run ``episodes`` episodes (seeds seed, seed+1, …) and compute the metrics.
+
+    Args:
+        env: a ``gymnasium.make(ID, ...)`` env of the suite (with its TimeLimit).
+        policy: has ``select_action(obs, info)`` (and optionally ``reset()``, called
+            before each episode).
+        episodes: N >= 2.
+        seed: seed of the first episode.
+        policy_name: reported as ``"policy"``.
+
+    Returns:
+        A dict with :data:`RESULT_KEYS` (JSON-ready Python floats).
+    """
+    from scipy import stats
+
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 2:
+        raise ValueError(f"episodes must be an integer >= 2 (ci95 needs two), got {episodes}")
+    cfg = env.unwrapped.config
+    task = cfg.task
+    dt = cfg.control_dt
+    reset = getattr(policy, "reset", None)
+    returns, energies = [], []
+    failures = 0
+    sq_err_sum, n_steps = 0.0, 0
+    for k in range(episodes):
+        obs, info = env.reset(seed=seed + k)
+        if reset is not None:
+            reset()
+        ret, energy = 0.0, 0.0
+        terminated = truncated = False
+        while not (terminated or truncated):
+            action = policy.select_action(obs, info)
+            obs, reward, terminated, truncated, info = env.step(action)
+            ret += float(reward)
+            pose = np.concatenate([info["position_ned"], info["quaternion"]])[None]
+            sq_err_sum += float(task.cost(info["state"][None], pose,
+                                          np.array([info["time"]]))[0])
+            n_steps += 1
+            tau = info["tau"]
+            energy += float(tau @ tau) * dt
+        failures += bool(terminated)
+        returns.append(ret)
+        energies.append(energy)
+    r = np.asarray(returns)
+    mean = float(r.mean())
+    std = float(r.std(ddof=1))
+    half = float(stats.t.ppf(0.975, episodes - 1)) * std / math.sqrt(episodes)
+    return {
+        "policy": policy_name,
+        "episodes": episodes,
+        "mean_return": mean,
+        "std_return": std,
+        "ci95": [mean - half, mean + half],
+        "failure_rate": failures / episodes,
+        "rms_error": math.sqrt(sq_err_sum / n_steps),
+        "control_energy": float(np.mean(energies)),
+    }
