@@ -96,6 +96,12 @@ def test_zero_policy_fails_more_expensively(only_evaluate, capsys):
         (["--policy", "lqr", "--seed", "1.5"], "--seed"),
         (["--policy", "lqr", "--noise", "storm"], "--noise"),
         (["--policy", "lqr", "--obs", "camera"], "--obs"),
+        (["--policy", "lqr", "--task", "AUVFly-v0"], "--task"),
+        (["--policy", "lqr", "--actuation", "sails"], "--actuation"),
+        (["--policy", "lqr", "--actuation", "torpedo"], "uncontrollable states: vy, vz"),
+        (["--policy", "fl", "--task", "AUVTrack-v0", "--actuation", "torpedo"], "fl cannot"),
+        (["--policy", "torpedo"], "torpedo serves only"),
+        (["--policy", "lqg"], "lqg needs obs_mode='sensors'"),
         ([], "--policy"),
     ],
 )

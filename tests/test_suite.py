@@ -316,3 +316,33 @@ def test_recordings_are_finished_at_exit(tmp_path, how):
     assert proc.returncode == 0, proc.stderr[-2000:]
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["episode-0.rrd"], names
+
+
+def test_evaluate_command_runs_a_new_task_with_auv_gym_prefix(capsys):
+    import json
+
+    import auv_gym.cli as cli
+
+    rc = cli.main(["evaluate", "--task", "auv_gym:AUVTrack-v0", "--actuation", "torpedo",
+                   "--policy", "torpedo", "--episodes", "2", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["episodes"] == 2 and out["failure_rate"] == 0.0
+
+
+def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
+    out = tmp_path / "suite"
+    proc = subprocess.run(
+        [sys.executable, "scripts/suite_table.py", "--episodes", "2", "--lqg-episodes", "0",
+         "--no-recordings", "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    import json
+
+    cells = json.loads((out / "suite.json").read_text())["cells"]
+    assert {c["task"] for c in cells} == set(TASK_IDS)
+    torpedo_lqr = [c for c in cells if c["actuation"] == "torpedo" and c["controller"] == "lqr"]
+    assert all("uncontrollable states" in c["error"] for c in torpedo_lqr)
+    ok = [c for c in cells if "error" not in c]
+    assert all(c["episodes"] == 2 and c["ci95"][0] <= c["mean_return"] <= c["ci95"][1]
+               for c in ok)
+    assert "| AUVTrack-v0 | torpedo | torpedo | state |" in (out / "suite.md").read_text()
+    assert (out / "suite.png").read_bytes()[:4] == b"\x89PNG"

@@ -1,0 +1,234 @@
+"""The task suite's table: every task × actuation × classical controller, side by side.
+
+For each cell (task, actuation, controller, observation mode) it runs ``--episodes``
+episodes (default 100) on fixed seeds and reports the metrics of
+:mod:`auv_gym.evaluation`: mean return with its 95 % Student-t interval, failure rate,
+RMS weighted error (the task's reward state term) and control energy. Cells that a
+controller cannot serve (LQR / FL on the underactuated torpedo, the torpedo law on full
+actuation) are listed with the controller's reason.
+
+Episodes: state-mode cells run as the rows of the native vector env (``gymnasium.make_vec
+(..., vectorization_mode="vector_entry_point")``, reset once with ``--seed``; a row's
+episode ends at its first termination or at 300 steps), because the controllers act on a
+batch of observations; the LQG cells (``obs_mode="sensors"``, an EKF per episode) run as
+single-env episodes with seeds ``seed, seed + 1, …`` through
+:func:`auv_gym.evaluation.evaluate_policy`. Both draw the same process, not the same
+episodes (see the README on native and sync vector modes).
+
+Writes, into ``--out`` (default ``results/suite``, staged and switched in whole):
+``suite.md`` (the table), ``suite.json`` (every cell), ``suite.png`` (mean return with CI
+per cell, symmetric-log scale) and ``recordings/<task>.rrd`` (one Rerun recording per
+task: one episode of its best controller with full actuation and of the torpedo law).
+
+Usage:
+    .venv/bin/python scripts/suite_table.py [--episodes 100] [--seed 0] [--out DIR]
+        [--lqg-episodes 100] [--no-recordings]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from scipy import stats
+
+import auv_gym  # noqa: F401  (registers the ids)
+from auv_gym.control import CONTROLLERS, make_controller
+from auv_gym.envs.actuation import ACTUATIONS
+from auv_gym.envs.tasks import TASKS
+from auv_gym.evaluation import evaluate_policy
+from auv_gym.outputs import staged_dir
+
+STATE_CONTROLLERS = [c for c in CONTROLLERS if c != "lqg"]
+
+
+def summarize(returns: np.ndarray, failed: np.ndarray, sq_err: float, steps: int,
+              energy: np.ndarray) -> dict[str, Any]:
+    n = returns.size
+    mean, std = float(returns.mean()), float(returns.std(ddof=1))
+    half = float(stats.t.ppf(0.975, n - 1)) * std / math.sqrt(n)
+    return {"episodes": int(n), "mean_return": mean, "std_return": std,
+            "ci95": [mean - half, mean + half], "failure_rate": float(failed.mean()),
+            "rms_error": math.sqrt(sq_err / steps), "control_energy": float(energy.mean())}
+
+
+def run_vector(env_id: str, actuation: str, name: str, episodes: int,
+               seed: int) -> dict[str, Any]:
+    """One cell on the native vector env's rows (episode = a row until its first end)."""
+    venv = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
+                        actuation=actuation)
+    ctrl = make_controller(name, venv)
+    u = venv.unwrapped
+    task, dt = u.config.task, u.config.control_dt
+    obs, info = venv.reset(seed=seed)
+    alive = np.ones(episodes, dtype=bool)
+    ret = np.zeros(episodes)
+    energy = np.zeros(episodes)
+    failed = np.zeros(episodes, dtype=bool)
+    sq_err, steps = 0.0, 0
+    for _ in range(u.max_episode_steps):
+        obs, rew, term, trunc, info = venv.step(ctrl.select_action(obs))
+        pose = np.concatenate([info["position_ned"], info["quaternion"]], axis=1)
+        cost = task.cost(info["state"], pose, info["time"])
+        ret[alive] += rew[alive]
+        energy[alive] += np.einsum("ij,ij->i", info["tau"], info["tau"])[alive] * dt
+        sq_err += float(cost[alive].sum())
+        steps += int(alive.sum())
+        failed |= alive & term
+        alive &= ~(term | trunc)
+        if not alive.any():
+            break
+    venv.close()
+    return summarize(ret, failed, sq_err, steps, energy)
+
+
+def run_single(env_id: str, actuation: str, name: str, episodes: int, seed: int,
+               obs_mode: str) -> dict[str, Any]:
+    env = gym.make(env_id, actuation=actuation, obs_mode=obs_mode)
+    res = evaluate_policy(env, make_controller(name, env), episodes, seed, policy_name=name)
+    env.close()
+    return {k: res[k] for k in ("episodes", "mean_return", "std_return", "ci95",
+                                "failure_rate", "rms_error", "control_energy")}
+
+
+def cells(lqg_episodes: int) -> list[tuple[str, str, str, str]]:
+    out = []
+    for env_id in TASKS:
+        for act in ACTUATIONS:
+            # the torpedo law is for the torpedo; LQR/FL on it show why they cannot serve
+            out += [(env_id, act, c, "state") for c in STATE_CONTROLLERS
+                    if c != "torpedo" or act == "torpedo"]
+            if lqg_episodes and act != "torpedo":
+                out.append((env_id, act, "lqg", "sensors"))
+    return out
+
+
+def short_reason(msg: str) -> str:
+    """The controller's reason, shortened for a table cell."""
+    if "uncontrollable states:" in msg:
+        states = msg.split("uncontrollable states:")[1].split("(")[0].strip()
+        return f"linearization not controllable ({states} uncontrollable)"
+    return msg.split(":")[0] if ":" in msg else msg
+
+
+def markdown(rows: list[dict[str, Any]], header: str) -> str:
+    lines = [header, "",
+             "| task | actuation | controller | obs | mean return [95% CI] | failure | "
+             "RMS error | control energy (N²·s) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        head = f"| {r['task']} | {r['actuation']} | {r['controller']} | {r['obs']} |"
+        if "error" in r:
+            lines.append(f"{head} cannot serve: {short_reason(r['error'])} | | | |")
+            continue
+        lo, hi = r["ci95"]
+        lines.append(f"{head} {r['mean_return']:.1f} [{lo:.1f}, {hi:.1f}] | "
+                     f"{r['failure_rate']:.2f} | {r['rms_error']:.3f} | "
+                     f"{r['control_energy']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if "error" not in r]
+    fig, axes = plt.subplots(1, len(TASKS), figsize=(5 * len(TASKS), 4.8), sharey=True)
+    colours = {"zero": "0.6", "lqr": "tab:blue", "fl": "tab:green", "torpedo": "tab:red",
+               "lqg": "tab:purple"}
+    for ax, env_id in zip(np.atleast_1d(axes), TASKS, strict=True):
+        mine = [r for r in ok if r["task"] == env_id]
+        x = np.arange(len(mine))
+        means = np.array([-r["mean_return"] for r in mine])
+        lo = means - np.array([-r["ci95"][1] for r in mine])
+        hi = np.array([-r["ci95"][0] for r in mine]) - means
+        ax.bar(x, means, yerr=[lo, hi], capsize=3,
+               color=[colours.get(r["controller"], "k") for r in mine])
+        ax.set_xticks(x, [f"{r['actuation']}\n{r['controller']}" for r in mine],
+                      rotation=90, fontsize=8)
+        ax.set_yscale("log")
+        ax.set_title(env_id)
+        ax.grid(axis="y", alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel("cost = −mean return (log), 95% CI")
+    fig.suptitle("Classical baselines on the task suite (lower is better)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def record(env_id: str, out: Path, seed: int) -> Path:
+    """One Rerun recording per task: an episode of LQR (wrench) and of the torpedo law."""
+    from auv_gym.commands.evaluate import keep_episodes, write_recording
+    from auv_gym.envs.single import obs_names
+
+    buffers, names = [], []
+    for act, ctl in (("wrench", "lqr"), ("torpedo", "torpedo")):
+        env = keep_episodes(gym.make(env_id, actuation=act), 1)
+        evaluate_policy(env, make_controller(ctl, env), 2, seed)
+        buffers += env.buffers
+        names.append(f"{act}/{ctl}")
+    path = out / f"{env_id}.rrd"
+    cfg = gym.make(env_id).unwrapped.config
+    write_recording(path, buffers, seed, f"suite: {env_id} ({', '.join(names)})",
+                    obs_names(cfg))
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--lqg-episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="results/suite")
+    ap.add_argument("--no-recordings", action="store_true")
+    args = ap.parse_args(argv)
+    if args.episodes < 2 or (args.lqg_episodes and args.lqg_episodes < 2):
+        print("error: --episodes / --lqg-episodes must be >= 2 (or 0 for no LQG)",
+              file=sys.stderr)
+        return 2
+    rows = []
+    t0 = time.perf_counter()
+    for env_id, act, ctl, obs in cells(args.lqg_episodes):
+        row: dict[str, Any] = {"task": env_id, "actuation": act, "controller": ctl,
+                               "obs": obs}
+        try:
+            if obs == "state":
+                row.update(run_vector(env_id, act, ctl, args.episodes, args.seed))
+            else:
+                row.update(run_single(env_id, act, ctl, args.lqg_episodes, args.seed, obs))
+        except ValueError as e:
+            row["error"] = str(e)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    load = os.getloadavg()[0]
+    header = (f"Suite table: {args.episodes} episodes per state cell (native vector env rows "
+              f"from seed {args.seed}), {args.lqg_episodes} per LQG cell (single envs, seeds "
+              f"{args.seed}…), default noise paper-high; {time.perf_counter() - t0:.0f} s, "
+              f"load average {load:.1f}. Command: `.venv/bin/python scripts/suite_table.py "
+              f"--episodes {args.episodes} --lqg-episodes {args.lqg_episodes} --seed "
+              f"{args.seed}`.")
+    with staged_dir(args.out) as stage:
+        (stage / "suite.json").write_text(json.dumps({"header": header, "cells": rows},
+                                                     indent=1) + "\n")
+        (stage / "suite.md").write_text(markdown(rows, header))
+        plot(rows, stage / "suite.png")
+        if not args.no_recordings:
+            (stage / "recordings").mkdir()
+            for env_id in TASKS:
+                record(env_id, stage / "recordings", args.seed)
+    print(markdown(rows, header))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
