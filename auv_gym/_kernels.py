@@ -22,6 +22,7 @@ below produces the same numbers as :func:`auv_gym.dynamics.drift`.
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 
 import numpy as np
 import numpy.typing as npt
@@ -187,8 +188,17 @@ def draw_raw(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.uint64]:
 
 
 # --- the fused Monte Carlo kernel -------------------------------------------------------
-EM = 0
-SRA = 1
+class Scheme(IntEnum):
+    """The integration schemes, one enum for the Monte Carlo kernel and the env kernel
+    (:mod:`auv_gym.envs.kernel`): Euler–Maruyama and Rößler's SRA1."""
+
+    EM = 0
+    SRA = 1
+
+
+#: plain ints of :class:`Scheme` for the compiled code
+EM = int(Scheme.EM)
+SRA = int(Scheme.SRA)
 _SQRT3 = math.sqrt(3.0)
 #: Paths integrated side by side: the step loops run over lanes, which LLVM vectorizes
 #: (and which are independent dependency chains). A chunk's last group may be partial;

@@ -183,3 +183,91 @@ def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
         "rms_error": math.sqrt(sq_err_sum / n_steps),
         "control_energy": float(np.mean(energies)),
     }
+
+
+def _saturation_moments(mu: Any, s: Any) -> tuple[Any, Any, Any]:
+    """(E sat(y), E sat'(y), E sat(y)²) of sat = clip(·, -1, 1), y ~ N(mu, s²) (closed form)."""
+    from scipy.stats import norm
+
+    s = np.maximum(s, 1e-300)
+    al, be = (-1.0 - mu) / s, (1.0 - mu) / s
+    Pa, Pb, pa, pb = norm.cdf(al), norm.cdf(be), norm.pdf(al), norm.pdf(be)
+    inside = Pb - Pa
+    mean = -Pa + (1.0 - Pb) + mu * inside + s * (pa - pb)
+    second = Pa + (1.0 - Pb) + mu**2 * inside + 2 * mu * s * (pa - pb) \
+        + s**2 * (inside + al * pa - be * pb)
+    return mean, inside, second
+
+
+def predicted_lqr_return(env: Any, horizon: int | None = None) -> float:
+    """LQR's expected return on AUVStabilize from the moment equations of the closed loop.
+
+    The paper's Gaussian closure (eq. 5a/5b) applied to the *controlled* vehicle, on the
+    env's own grid: over a control step the action ``a = sat(-K x_k)`` (clipped to
+    [-1, 1]) is held, and each substep of length h is ``x ← x + h (a(x, 0) + B_u a) +
+    g √h ξ`` (the drift of eq. 2, ``B_u = diag(tau_max / (m, m, m, Ix, Iy, Iz))``,
+    additive noise g). The closure is on the joint Gaussian of ``(x, x_k)`` (12-D, because
+    the held action depends on the state at the step's start); the saturation enters
+    through its exact Gaussian moments (statistical linearization: ``E a_j`` and the gain
+    ``D_j = P(|y_j| < 1)``, ``y = -K x_k``, Stein's lemma for the covariances):
+
+        E[x'] = E[x] + h (a(E[x], 0) + ½ Σ_pq P_pq ∂²a/∂x_p∂x_q + B_u E[a])    (eq. 5a)
+        P'    = F P Fᵀ + diag(h g², 0),  F = [[I + h J(E[x]), -h B_u D K], [0, I]]  (5b)
+
+    and at each step's end ``x_k ← x``. The expected reward of a step is
+    ``-(tr(W Σ) + λ Σ_j E[a_j²])`` with ``Σ = P + m mᵀ`` (W the reward weights), the
+    chance of lost control neglected (none in practice). The initial law is the uniform
+    start box, entering through its mean 0 and covariance ``high²/3`` (the closure's
+    Gaussian assumption is then an approximation from the first step).
+
+    Returns:
+        the predicted mean of the undiscounted return over ``horizon`` steps (default the
+        env's ``max_episode_steps``).
+    """
+    from auv_gym.control import lqr_design
+    from auv_gym.dynamics import drift, hessian, jacobian
+    from auv_gym.noise import AdditiveNoise
+
+    cfg = env.unwrapped.config
+    if cfg.task.name != "stabilize" or not cfg.actuation.is_diagonal_wrench:
+        raise ValueError("the closed-loop moment prediction is for AUVStabilize with wrench")
+    if not isinstance(cfg.noise, AdditiveNoise) or cfg.disturbance is not None:
+        raise ValueError("the closed-loop moment prediction needs additive noise, no "
+                         "disturbance")
+    steps = horizon or env.spec.max_episode_steps
+    K, _ = lqr_design(cfg)
+    p = cfg.vehicle
+    Bu = np.diag(p.input_scale * np.asarray(cfg.tau_max))
+    H = hessian(p)
+    g2 = np.asarray(cfg.noise.gamma) ** 2
+    W = np.diag(cfg.task.weights)
+    h, n_sub = cfg.h, cfg.substeps
+    m = np.zeros(12)
+    high = np.asarray(cfg.task.init_high)
+    P = np.zeros((12, 12))
+    P[:6, :6] = P[6:, 6:] = P[:6, 6:] = P[6:, :6] = np.diag(high**2 / 3.0)
+    eye = np.eye(6)
+    Qn = np.zeros((12, 12))
+    Qn[:6, :6] = np.diag(h * g2)
+    total = 0.0
+    for _ in range(steps):
+        mu_y = -K @ m[6:]
+        s_y = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", K, P[6:, 6:], K), 0.0))
+        mean_a, gain, second_a = _saturation_moments(mu_y, s_y)
+        BDK = Bu @ (gain[:, None] * K)
+        Bmean = Bu @ mean_a
+        for _ in range(n_sub):
+            mx = m[:6]
+            mean_drift = drift(mx, np.zeros(6), p) + 0.5 * np.einsum("ipq,pq->i", H, P[:6, :6])
+            F = np.eye(12)
+            F[:6, :6] = eye + h * jacobian(mx, p)
+            F[:6, 6:] = -h * BDK
+            m = np.concatenate([mx + h * (mean_drift + Bmean), m[6:]])
+            P = F @ P @ F.T + Qn
+        Sx = P[:6, :6] + np.outer(m[:6], m[:6])
+        total -= float(np.trace(W @ Sx) + cfg.action_weight * np.sum(second_a))
+        # the next step's action is held from here: x_k <- x
+        m[6:] = m[:6]
+        P[6:, :] = P[:6, :]
+        P[:, 6:] = P[:, :6]
+    return total

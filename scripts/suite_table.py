@@ -22,7 +22,7 @@ task: one episode of its best controller with full actuation and of the torpedo 
 
 Usage:
     .venv/bin/python scripts/suite_table.py [--episodes 100] [--seed 0] [--out DIR]
-        [--lqg-episodes 100] [--no-recordings]
+        [--lqg-episodes 100] [--lqg-actuations wrench[,thrusters]] [--no-recordings]
 """
 
 from __future__ import annotations
@@ -99,14 +99,15 @@ def run_single(env_id: str, actuation: str, name: str, episodes: int, seed: int,
                                 "failure_rate", "rms_error", "control_energy")}
 
 
-def cells(lqg_episodes: int) -> list[tuple[str, str, str, str]]:
+def cells(lqg_episodes: int,
+          lqg_actuations: tuple[str, ...] = ("wrench",)) -> list[tuple[str, str, str, str]]:
     out = []
     for env_id in TASKS:
         for act in ACTUATIONS:
             # the torpedo law is for the torpedo; LQR/FL on it show why they cannot serve
             out += [(env_id, act, c, "state") for c in STATE_CONTROLLERS
                     if c != "torpedo" or act == "torpedo"]
-            if lqg_episodes and act != "torpedo":
+            if lqg_episodes and act in lqg_actuations:
                 out.append((env_id, act, "lqg", "sensors"))
     return out
 
@@ -188,6 +189,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--lqg-episodes", type=int, default=100)
+    ap.add_argument("--lqg-actuations", default="wrench",
+                    help="comma-separated actuations with an LQG cell (default wrench; "
+                         "an EKF step costs ~3 ms, so LQG cells are the slow ones)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="results/suite")
     ap.add_argument("--no-recordings", action="store_true")
@@ -198,7 +202,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     rows = []
     t0 = time.perf_counter()
-    for env_id, act, ctl, obs in cells(args.lqg_episodes):
+    lqg_acts = tuple(a for a in args.lqg_actuations.split(",") if a)
+    bad = [a for a in lqg_acts if a not in ACTUATIONS or a == "torpedo"]
+    if bad:
+        print(f"error: --lqg-actuations: LQG serves wrench and thrusters, got {bad}",
+              file=sys.stderr)
+        return 2
+    for env_id, act, ctl, obs in cells(args.lqg_episodes, lqg_acts):
         row: dict[str, Any] = {"task": env_id, "actuation": act, "controller": ctl,
                                "obs": obs}
         try:
@@ -210,17 +220,30 @@ def main(argv: list[str] | None = None) -> int:
             row["error"] = str(e)
         rows.append(row)
         print(json.dumps(row), flush=True)
+    from auv_gym.evaluation import predicted_lqr_return
+
+    measured = next(r for r in rows if r["task"] == "AUVStabilize-v0" and
+                    r["actuation"] == "wrench" and r["controller"] == "lqr")
+    prediction = {"predicted_mean_return": predicted_lqr_return(gym.make("AUVStabilize-v0")),
+                  "measured_mean_return": measured["mean_return"],
+                  "measured_ci95": measured["ci95"]}
     load = os.getloadavg()[0]
     header = (f"Suite table: {args.episodes} episodes per state cell (native vector env rows "
               f"from seed {args.seed}), {args.lqg_episodes} per LQG cell (single envs, seeds "
               f"{args.seed}…), default noise paper-high; {time.perf_counter() - t0:.0f} s, "
               f"load average {load:.1f}. Command: `.venv/bin/python scripts/suite_table.py "
               f"--episodes {args.episodes} --lqg-episodes {args.lqg_episodes} --seed "
-              f"{args.seed}`.")
+              f"{args.seed} --lqg-actuations {args.lqg_actuations}`.")
     with staged_dir(args.out) as stage:
-        (stage / "suite.json").write_text(json.dumps({"header": header, "cells": rows},
-                                                     indent=1) + "\n")
-        (stage / "suite.md").write_text(markdown(rows, header))
+        (stage / "suite.json").write_text(json.dumps(
+            {"header": header, "cells": rows, "lqr_moment_prediction": prediction},
+            indent=1) + "\n")
+        lo, hi = prediction["measured_ci95"]
+        pred_line = (f"\nLQR on AUVStabilize-v0 (wrench): return predicted by the moment "
+                     f"equations of the closed loop (auv_gym.evaluation.predicted_lqr_return) "
+                     f"{prediction['predicted_mean_return']:.2f}; measured "
+                     f"{prediction['measured_mean_return']:.2f} [{lo:.2f}, {hi:.2f}].\n")
+        (stage / "suite.md").write_text(markdown(rows, header) + pred_line)
         plot(rows, stage / "suite.png")
         if not args.no_recordings:
             (stage / "recordings").mkdir()

@@ -346,3 +346,25 @@ def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
                for c in ok)
     assert "| AUVTrack-v0 | torpedo | torpedo | state |" in (out / "suite.md").read_text()
     assert (out / "suite.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_closed_loop_moment_prediction_of_lqr_return_matches_monte_carlo():
+    """The moment equations of the controlled vehicle (Gaussian closure with the
+    saturation's exact Gaussian moments) predict LQR's mean return over 60 steps; oracle:
+    512 native-vector-env episodes (standard error ~2 %). Tolerance 12 %: the closure
+    approximates the uniform start by a Gaussian (measured gap ~7 % at 300 steps)."""
+    from auv_gym.evaluation import predicted_lqr_return
+
+    env = gym.make("AUVStabilize-v0", max_episode_steps=60)
+    pred = predicted_lqr_return(env, horizon=60)
+    venv = gym.make_vec("AUVStabilize-v0", num_envs=512, vectorization_mode="vector_entry_point",
+                        max_episode_steps=60)
+    ctrl = make_controller("lqr", venv)
+    obs, _ = venv.reset(seed=0)
+    ret = np.zeros(512)
+    for _ in range(60):
+        obs, r, term, _, _ = venv.step(ctrl.select_action(obs))
+        ret += r
+        assert not term.any()
+    se = ret.std(ddof=1) / np.sqrt(ret.size)
+    assert abs(pred - ret.mean()) < 0.12 * abs(ret.mean()) + 3 * se, (pred, ret.mean(), se)

@@ -1,8 +1,10 @@
 """Configuration of the suite's envs (physics, actuation, task), shared by single and vector envs.
 
-Every ``gymnasium.make`` / ``gymnasium.make_vec`` keyword argument of the env is validated
-here, once, into a frozen :class:`StabilizeConfig`; a bad value raises ``ValueError`` naming
-the argument, at ``make`` time.
+Every ``gymnasium.make`` / ``gymnasium.make_vec`` keyword argument of an env is validated
+here, once, into a frozen :class:`EnvConfig` (the physics and actuation keywords common to
+every task, and the task's own, :meth:`auv_gym.envs.tasks.base.Task.build`), at ``make``
+time: a bad value raises ``ValueError`` naming the argument, an unknown keyword
+``TypeError`` ("got an unexpected keyword argument", as Python does).
 """
 
 from __future__ import annotations

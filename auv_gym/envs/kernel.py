@@ -38,6 +38,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from auv_gym._kernels import EM, SRA
 from auv_gym.dynamics import Array, VehicleParams
 from auv_gym.envs.rng import fill_block, fill_row
 
@@ -46,8 +47,9 @@ from auv_gym.envs.rng import fill_block, fill_row
 # lanes or in a parallel thread (with contraction into FMAs or reassociation that choice
 # would depend on how each context is vectorized), and lets a NaN propagate.
 
-SCHEME_EM = 0
-SCHEME_SRA = 1
+#: the scheme ids of the shared enum :class:`auv_gym._kernels.Scheme`
+SCHEME_EM = EM
+SCHEME_SRA = SRA
 
 
 def vehicle_arrays(params: VehicleParams) -> tuple[Array, Array]:

@@ -1,7 +1,7 @@
 """A stable-baselines3 ``VecEnv`` over the native batched env (the fast path for training).
 
 stable-baselines3 cannot take a Gymnasium ``VectorEnv``; this adapter gives it
-:class:`~auv_gym.envs.vector.AUVStabilizeVectorEnv` directly, with SB3's semantics:
+:class:`~auv_gym.envs.vector.AUVVectorEnv` of any task directly, with SB3's semantics:
 
 - autoreset in the *same* step: a row that terminates or truncates is reset at once and
   ``obs[i]`` is already the new episode's first observation; the last observation of the
@@ -35,23 +35,28 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
-from auv_gym.envs.vector import AUVStabilizeVectorEnv
+from auv_gym.envs.tasks import TASKS, _load
 
 
 class AUVStabilizeSB3VecEnv(VecEnv):
-    """stable-baselines3 VecEnv of ``num_envs`` rows of AUVStabilize.
+    """stable-baselines3 VecEnv of ``num_envs`` rows of a task (default AUVStabilize).
 
     Args:
         num_envs: number of parallel rows.
         max_episode_steps: horizon in control steps (default 300, SPEC §7).
         seed: optional seed for the first ``reset()`` (same as calling ``seed(seed)``).
-        **kwargs: the env configuration (see :class:`~auv_gym.envs.stabilize.AUVStabilizeEnv`).
+        env_id: the task, a key of :data:`auv_gym.envs.tasks.TASKS`.
+        **kwargs: the env configuration (see the task's env docstring).
     """
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 300,
-                 seed: int | None = None, **kwargs: Any) -> None:
-        self.venv = AUVStabilizeVectorEnv(num_envs=num_envs,
-                                          max_episode_steps=max_episode_steps, **kwargs)
+                 seed: int | None = None, env_id: str = "AUVStabilize-v0",
+                 **kwargs: Any) -> None:
+        if env_id not in TASKS:
+            raise ValueError(f"unknown task {env_id!r}; known: {', '.join(TASKS)}")
+        vector_cls = _load(TASKS[env_id][2])
+        self.venv = vector_cls(num_envs=num_envs, max_episode_steps=max_episode_steps,
+                               **kwargs)
         self._actions: np.ndarray | None = None
         self.last_info: dict[str, Any] = {}
         super().__init__(num_envs, self.venv.single_observation_space,
