@@ -215,6 +215,7 @@ def test_every_controller_serves_or_says_why(env_id, actuation):
             assert a.shape == env.action_space.shape and np.all(np.abs(a) <= 1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id,actuation,name", [
     ("AUVStationKeep-v0", "wrench", "lqr"),
     ("AUVStationKeep-v0", "thrusters", "fl"),
@@ -232,6 +233,7 @@ def test_classical_baselines_beat_the_zero_action(env_id, actuation, name):
     assert res["failure_rate"] == 0.0
 
 
+@pytest.mark.slow
 def test_lqg_in_the_loop_stabilizes_on_sensor_observations():
     env = gym.make("AUVStabilize-v0", obs_mode="sensors")
     zero = evaluate_policy(env, load_policy("zero", env), 3, 0)
@@ -299,6 +301,7 @@ def test_rerun_write_failure_in_step_is_a_warning_that_disables_recording(tmp_pa
     assert env.unwrapped.recordings == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["never-closed", "finalizer"])
 def test_recordings_are_finished_at_exit(tmp_path, how):
     closing = ("import weakref\nweakref.finalize(env, env.close)\n" if how == "finalizer"
@@ -329,6 +332,7 @@ def test_evaluate_command_runs_a_new_task_with_auv_gym_prefix(capsys):
     assert rc == 0 and out["episodes"] == 2 and out["failure_rate"] == 0.0
 
 
+@pytest.mark.slow
 def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
     out = tmp_path / "suite"
     proc = subprocess.run(
@@ -348,6 +352,7 @@ def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
     assert (out / "suite.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_closed_loop_moment_prediction_of_lqr_return_matches_monte_carlo():
     """The moment equations of the controlled vehicle (Gaussian closure with the
     saturation's exact Gaussian moments) predict LQR's mean return over 60 steps; oracle:

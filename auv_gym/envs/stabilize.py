@@ -47,7 +47,10 @@ class AUVStabilizeEnv(FastStabilizeOutputs, AUVEnv):
 
     ## Action Space
 
-    ``Box(-1, 1, (6,), float32)``, normalized; the applied forces are ``tau = a ⊙ tau_max``.
+    With the default ``actuation="wrench"``: ``Box(-1, 1, (6,), float32)``, normalized; the
+    applied forces are ``tau = a ⊙ tau_max``. ``actuation="thrusters"`` (8 thruster
+    commands, each saturated) and ``"torpedo"`` (4: X, K, M, N) are described in
+    :mod:`auv_gym.envs.actuation`.
 
     | Num | Action           | Min | Max | Scaled by (default) | Unit |
     |-----|------------------|-----|-----|---------------------|------|
@@ -60,7 +63,8 @@ class AUVStabilizeEnv(FastStabilizeOutputs, AUVEnv):
 
     Out-of-range actions are clipped to [-1, 1] (the clipped action is also the one the
     reward penalizes); an action containing NaN or ±inf raises ``ValueError`` and leaves
-    the env unchanged; a wrong shape raises ``ValueError``.
+    the env unchanged; a wrong shape raises ``ValueError``; an action that is not real
+    numbers (None, bool, complex, strings) raises ``TypeError``.
 
     ## Observation Space
 
@@ -135,8 +139,9 @@ class AUVStabilizeEnv(FastStabilizeOutputs, AUVEnv):
 
     ## Arguments
 
-    All are ``gymnasium.make("AUVStabilize-v0", **kwargs)`` keyword arguments, validated at
-    ``make`` (``ValueError`` naming the argument):
+    All are ``gymnasium.make("auv_gym:AUVStabilize-v0", **kwargs)`` keyword arguments,
+    validated at ``make`` (``ValueError`` naming the argument; an unknown keyword raises
+    ``TypeError``, "got an unexpected keyword argument"):
 
     | argument           | default                 | meaning                                   |
     |--------------------|-------------------------|-------------------------------------------|
@@ -152,14 +157,17 @@ class AUVStabilizeEnv(FastStabilizeOutputs, AUVEnv):
     | tau_max            | (20, 20, 20, 1, 1, 1)   | actuator limits (N, N·m), > 0             |
     | state_weights      | (4,) * 6                | reward weights w_i >= 0                   |
     | action_weight      | 0.01                    | reward λ >= 0                             |
-    | init_state_high    | (0.5,) * 6              | half-widths of the uniform x0             |
+    | init_state_high    | (0.5,) * 6              | half-widths of the uniform x0 (its corners|
+    |                    |                         | must lie within the lost-control limits)  |
     | x0                 | None                    | fixed initial state (6,) for every reset  |
     | max_speed          | 5.0                     | lost-control limit on |v| (m/s)           |
     | max_angular_rate   | 5.0                     | lost-control limit on |ω| (rad/s)         |
     | obs_mode           | "state"                 | "state" or "sensors"                      |
     | sensors            | SensorSuite()           | auv_gym.sensors.SensorSuite               |
     | disturbance        | None                    | OUDisturbance or {"std", "correlation_time"}|
-    | render_mode        | None                    | None or "rerun" (see Rendering)           |
+    | actuation          | "wrench"                | "wrench", "thrusters", "torpedo"          |
+    | thruster_max       | 7.07                    | per-thruster limit (N), "thrusters"       |
+    | render_mode        | None                    | None, "rerun", "rgb_array", "human"       |
     | rerun_dir          | "runs/rerun"            | folder of the "rerun" recordings          |
     | rerun_flush_every  | 100                     | steps between flushes of an open episode  |
 
@@ -184,13 +192,17 @@ class AUVStabilizeEnv(FastStabilizeOutputs, AUVEnv):
     (``auv-gym view`` recovers it). ``render()`` returns None in both modes. With
     ``render_mode=None`` nothing is recorded, no buffer exists and Rerun is not imported;
     ``rerun_dir`` and ``rerun_flush_every`` are then only validated. Replay with
-    ``auv-gym view runs/rerun/episode-0.rrd``.
+    ``auv-gym view runs/rerun/episode-0.rrd``. A write failure becomes one logged
+    ``RecordingDisabledWarning`` and stops recording (the run goes on); recordings still
+    open at interpreter exit are finished then. ``render_mode="rgb_array"`` / ``"human"``
+    draw frames with :mod:`auv_gym.rendering` (imported when the first frame is needed).
 
     ## Version History
 
     * v0: Initial version (SPEC §7). ``render_mode="rerun"`` (with ``rerun_dir`` and
-      ``rerun_flush_every``) added without a version bump: the dynamics, spaces, rewards
-      and info are unchanged.
+      ``rerun_flush_every``), ``actuation`` and the frame render modes added without a
+      version bump: with the defaults the dynamics, spaces, rewards and info are unchanged
+      (bitwise: checked against the env before the core/task split, same seeds).
     """
 
     env_id: ClassVar[str] = "AUVStabilize-v0"
