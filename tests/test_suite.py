@@ -373,3 +373,28 @@ def test_closed_loop_moment_prediction_of_lqr_return_matches_monte_carlo():
         assert not term.any()
     se = ret.std(ddof=1) / np.sqrt(ret.size)
     assert abs(pred - ret.mean()) < 0.12 * abs(ret.mean()) + 3 * se, (pred, ret.mean(), se)
+
+
+def test_rgb_array_frames_through_auv_gym_rendering():
+    """render_mode="rgb_array" draws with auv_gym.rendering (the viz module; skipped
+    until it is merged) and works with Gymnasium's RecordVideo-style frame loop."""
+    pytest.importorskip("auv_gym.rendering")
+    env = gym.make("auv_gym:AUVTrack-v0", render_mode="rgb_array")
+    assert "rgb_array" in env.unwrapped.metadata["render_modes"]
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(env.action_space.sample())
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    env.close()
+
+
+def test_frame_modes_are_accepted_without_the_renderer():
+    """SB3's make_vec_env passes render_mode="rgb_array": the env builds and steps whether
+    or not auv_gym.rendering exists (frames are drawn only when asked for)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Gymnasium's "not in render_modes" while unlisted
+        env = gym.make("AUVStationKeep-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    env.close()
