@@ -190,12 +190,16 @@ class BatchedVehicle:
     def advance_z(self, z: Array) -> None:
         """One control step of every row from the standard normals z (n_kernel + n_sensor
         per row, row-major (N, ...)), as the single env draws them."""
-        z = z.reshape(self.n, -1)
         nk = self.n_kernel
-        advance(self.x, self.pose, self.dist, self.tau, z[:, :nk].reshape(self.z_shape),
-                *self.kernel_args, self.dist_mean, self.traj, self.sensor_mode)
+        if self.n == 1:  # the single env: z flat, kernel normals first
+            zk = z[:nk].reshape(self.z_shape)
+        else:
+            z = z.reshape(self.n, -1)
+            zk = z[:, :nk].reshape(self.z_shape)
+        advance(self.x, self.pose, self.dist, self.tau, zk, *self.kernel_args,
+                self.dist_mean, self.traj, self.sensor_mode)
         if self.sensor_mode:
-            self._sense(z[:, nk:])
+            self._sense(z.reshape(self.n, -1)[:, nk:])
         self.steps += 1
 
     def advance_streams(self) -> None:
@@ -222,8 +226,9 @@ class BatchedVehicle:
 
     def observe(self) -> np.ndarray:
         """Observations (N, obs_dim) float32, clipped to the observation box (a new array)."""
+        t = self.time if self.task.uses_time else None
         if not self.sensor_mode:
-            obs = self.task.observe(self.x, self.pose, self.time)
+            obs = self.task.observe(self.x, self.pose, t)
             return clipped_f32(np.ascontiguousarray(obs), self.obs_low, self.obs_high)
         s = self.sensors
         assert s is not None
@@ -234,7 +239,7 @@ class BatchedVehicle:
             ps = self.pose_sensors
             est_pose = np.concatenate([ps.position, ps.quaternion], axis=1)
             flags = [s.fresh, ps.fresh]
-        obs = self.task.observe(s.readings, est_pose, self.time)
+        obs = self.task.observe(s.readings, est_pose, t)
         return clipped_f32(np.concatenate([obs, *flags], axis=1), self.obs_low, self.obs_high)
 
     def outputs(self, a: Array) -> tuple[Array, npt.NDArray[np.bool_], npt.NDArray[np.bool_],

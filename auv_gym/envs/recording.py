@@ -41,9 +41,18 @@ def _frames_available() -> bool:
         return False
 
 
-#: The modes ``metadata["render_modes"]`` lists: the frame modes only where
-#: :mod:`auv_gym.rendering` exists (else their ``render()`` raises: nothing to draw with).
-ADVERTISED_RENDER_MODES = RENDER_MODES if _frames_available() else ("rerun",)
+def _advertised() -> tuple[str, ...]:
+    if not _frames_available():
+        return ("rerun",)
+    from auv_gym.rendering import has_display
+
+    return RENDER_MODES if has_display() else ("rerun", "rgb_array")
+
+
+#: The modes ``metadata["render_modes"]`` lists: ``"rgb_array"`` only where
+#: :mod:`auv_gym.rendering` exists, ``"human"`` only where there is also a display (else
+#: their ``render()`` raises: nothing to draw with, nowhere to show it).
+ADVERTISED_RENDER_MODES = _advertised()
 #: Default folder of the ``render_mode="rerun"`` recordings (``rerun_dir``).
 DEFAULT_RERUN_DIR = "runs/rerun"
 #: Default number of steps between two flushes of the open episode (``rerun_flush_every``).
@@ -158,7 +167,7 @@ class FrameRenderer:
 
                 raise DependencyNotInstalled(f"render_mode={self.mode!r} needs "
                                              f"auv_gym.rendering ({e})") from None
-            self._r = Renderer()
+            self._r = Renderer(mode=self.mode)
         return self._r
 
     def reset(self) -> None:

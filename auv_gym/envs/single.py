@@ -31,6 +31,7 @@ from auv_gym.envs.recording import (
     check_render_args,
 )
 from auv_gym.envs.sensing import POSE_FLAGS
+from auv_gym.envs.tasks.base import Task
 
 
 def obs_names(cfg: EnvConfig) -> list[str]:
@@ -112,6 +113,8 @@ class AUVEnv(gym.Env[np.ndarray, np.ndarray]):
         self._a_shape = (cfg.actuation.dim,)
         self._n_draw = core.n_kernel + core.n_sensor
         self._rows = np.array([0])
+        # the task's extra info entries, if it has any (skipped per step otherwise)
+        self._task_info = None if type(cfg.task).info is Task.info else cfg.task.info
         self._lost = False
         self._ready = False
 
@@ -227,8 +230,9 @@ class AUVEnv(gym.Env[np.ndarray, np.ndarray]):
                 sens.update(position=ps.position[0].copy(), quaternion=ps.quaternion[0].copy(),
                             pose_fresh=ps.fresh[0].copy())
             info["sensors"] = sens
-        for key, val in self.task.info(core.x, core.pose, core.time).items():
-            info[key] = val[0]
+        if self._task_info is not None:
+            for key, val in self._task_info(core.x, core.pose, core.time).items():
+                info[key] = val[0]
         return info
 
     @property

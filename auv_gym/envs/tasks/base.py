@@ -107,6 +107,8 @@ class Task:
     uses_pose: ClassVar[bool] = False
     #: names of the error state s (the LQR state)
     state_names: ClassVar[tuple[str, ...]] = ()
+    #: whether observe() needs the time (a time-varying reference); else it gets None
+    uses_time: ClassVar[bool] = False
 
     @classmethod
     def parameters(cls) -> list[str]:
@@ -124,7 +126,8 @@ class Task:
         raise NotImplementedError
 
     def observe(self, x: Array, pose: Array, t: Array) -> Array:
-        """Observation (N, d) float64 from (possibly estimated) states, poses, times."""
+        """Observation (N, d) float64 from (possibly estimated) states, poses and times
+        (t is None unless the task sets ``uses_time``)."""
         raise NotImplementedError
 
     def cost(self, x: Array, pose: Array, t: Array) -> Array:

@@ -48,6 +48,7 @@ class TrackTask(Task):
     env_id: ClassVar[str] = "AUVTrack-v0"
     uses_pose: ClassVar[bool] = True
     state_names: ClassVar[tuple[str, ...]] = POSE_STATE_NAMES
+    uses_time: ClassVar[bool] = True
 
     def __init__(self, **p: Any) -> None:
         self.p = p
