@@ -30,29 +30,32 @@ from auv_gym.envs.sensing import HeldPoseSensors, HeldSensors
 
 
 @njit(cache=True)
-def prepare_actions(a, skip, matrix, diagonal, clipped, tau):  # pragma: no cover - compiled
+def prepare_actions(a, skip, matrix, scale, diagonal, clipped, tau):  # pragma: no cover
     """Clip actions (N, m) to [-1, 1] into ``clipped`` and set ``tau = clipped Mᵀ`` (rows in
-    skip get 0). ``diagonal``: M is diag(tau_max) (then ``tau = a ⊙ tau_max`` exactly).
-    Returns -1 if every checked row is finite, else the first row with a NaN or inf (then
-    nothing is written)."""
+    skip get 0). ``diagonal``: M is diag(scale) (``wrench``; then ``tau = a ⊙ scale``
+    exactly, in one pass). Returns -1 if every checked row is finite, else the first row
+    with a NaN or inf (then nothing is written)."""
     n, m = a.shape
     for i in range(n):
         if not skip[i]:
             for j in range(m):
                 if not math.isfinite(a[i, j]):
                     return i
+    if diagonal:
+        for i in range(n):
+            for j in range(m):
+                v = 0.0 if skip[i] else min(1.0, max(-1.0, a[i, j]))
+                clipped[i, j] = v
+                tau[i, j] = v * scale[j]
+        return -1
     for i in range(n):
         for j in range(m):
             clipped[i, j] = 0.0 if skip[i] else min(1.0, max(-1.0, a[i, j]))
-        if diagonal:
-            for j in range(6):
-                tau[i, j] = clipped[i, j] * matrix[j, j]
-        else:
-            for j in range(6):
-                s = 0.0
-                for k in range(m):
-                    s += matrix[j, k] * clipped[i, k]
-                tau[i, j] = s
+        for j in range(6):
+            s = 0.0
+            for k in range(m):
+                s += matrix[j, k] * clipped[i, k]
+            tau[i, j] = s
     return -1
 
 
@@ -148,6 +151,7 @@ class BatchedVehicle:
                             cfg.has_disturbance)
         self.act_matrix = cfg.array("act_matrix")
         self.act_diagonal = cfg.actuation.is_diagonal_wrench
+        self.act_scale = np.ascontiguousarray(cfg.actuation.limits, dtype=np.float64)
         low, high = self.task.obs_bounds(cfg.max_speed, cfg.max_angular_rate)
         if self.sensor_mode:
             nf = STATE_DIM + (3 if self.pose_sensor_mode else 0)
@@ -185,7 +189,7 @@ class BatchedVehicle:
     def set_actions(self, a: Array, skip: npt.NDArray[np.bool_] | None = None) -> int:
         """Clip actions (N, m) into :attr:`clipped` and set the wrench; -1 or a bad row."""
         return prepare_actions(a, self.no_skip if skip is None else skip, self.act_matrix,
-                               self.act_diagonal, self.clipped, self.tau)
+                               self.act_scale, self.act_diagonal, self.clipped, self.tau)
 
     def advance_z(self, z: Array) -> None:
         """One control step of every row from the standard normals z (n_kernel + n_sensor
