@@ -18,7 +18,7 @@ import yaml
 
 import auv_gym  # noqa: F401  (registers the env)
 from auv_gym.cli import main
-from auv_gym.commands.evaluate import evaluate_policy, load_policy
+from auv_gym.evaluation import evaluate_policy, load_policy
 from auv_gym.rerun_log import RecordingReader
 from auv_gym.rl.evaluate_table import DEFAULT_AGENTS, paired_difference, run_table
 from auv_gym.rl.hparams import HYPERPARAMS_DIR, check_hyperparams

@@ -22,7 +22,7 @@ from auv_gym.cli import UsageError, positive_int
 
 
 def add_parser(subparsers: Any) -> None:
-    from auv_gym.commands.evaluate import NOISE_CHOICES
+    from auv_gym.evaluation import NOISE_CHOICES
 
     p = subparsers.add_parser(
         "train",
@@ -80,7 +80,7 @@ def _command_line(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auv_gym.commands.evaluate import NOISE_CHOICES
+    from auv_gym.evaluation import NOISE_CHOICES
 
     if args.algo not in ("sac", "ppo"):
         raise UsageError(f"--algo: expected sac or ppo, got {args.algo!r}")

@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from auv_gym.commands.evaluate import ENV_ID, env_kwargs_for_noise, evaluate_policy, load_policy
+from auv_gym.evaluation import ENV_ID, env_kwargs_for_noise, evaluate_policy, load_policy
 from auv_gym.outputs import atomic_write
 
 #: Scenario name → ``--noise`` value.

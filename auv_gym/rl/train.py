@@ -373,7 +373,7 @@ def train(
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.utils import set_random_seed
 
-    from auv_gym.commands.evaluate import env_kwargs_for_noise
+    from auv_gym.evaluation import env_kwargs_for_noise
     from auv_gym.outputs import check_replaceable, staged_dir
     from auv_gym.rl.sb3_policies import fold_action_margin
 
