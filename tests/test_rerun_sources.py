@@ -29,8 +29,8 @@ from test_rerun_log import assert_verifies, read_scalars, read_states, view_orig
 import auv_gym  # registers the env
 from auv_gym import cli
 from auv_gym import rerun_log as rl
-from auv_gym.evaluation import load_policy
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0, STATE_NAMES
+from auv_gym.evaluation import load_policy
 from auv_gym.integrators import sample_paths
 from auv_gym.moments import predict
 from auv_gym.noise import NOISE_FREE, PAPER_HIGH, PAPER_LOW
