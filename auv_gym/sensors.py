@@ -1,9 +1,19 @@
 """Sensors of SPEC §6: a Doppler velocity log (DVL) and a rate gyro.
 
-Each sensor measures a subset of the state with additive white Gaussian noise,
-``z = H x + v``, ``v ~ N(0, R)``, at its own rate. Sample ``k`` of a sensor of rate ``f``
-is taken at ``t_k = k / f`` (k = 1, 2, …); integer arithmetic on those indices keeps
-asynchronous schedules exact (no drift from summing 0.1 + 0.1 + …).
+Each sensor measures a subset of the state with additive white noise, ``z = H x + v``, at
+its own rate. Sample ``k`` of a sensor of rate ``f`` is taken at ``t_k = k / f``
+(k = 1, 2, …); integer arithmetic on those indices keeps asynchronous schedules exact (no
+drift from summing 0.1 + 0.1 + …).
+
+Two departures from the ideal sensor that real AUV operations produce:
+
+* **gaps**: intervals ``(a, b]`` without readings (a DVL loses bottom lock over a trench,
+  in mid-water, when the vehicle pitches); the instants inside are skipped.
+* **outliers**: with probability ``outlier_prob`` a reading's noise is drawn with standard
+  deviation ``outlier_scale · sigma`` instead of ``sigma`` (returns from fish, bubbles or
+  the surface). The noise is then a two-component Gaussian mixture (heavy tails); ``R``
+  is its covariance (the best a linear-Gaussian filter can be told) and
+  :meth:`Sensor.log_likelihood` its exact density.
 """
 
 from __future__ import annotations
@@ -30,12 +40,18 @@ class Sensor:
         rate_hz: sampling rate in Hz, > 0.
         sigma: standard deviation of the measurement noise per measured component, > 0
             (a scalar applies to all components).
+        gaps: intervals (a, b] without readings, s (0 <= a < b), sorted, not overlapping.
+        outlier_prob: probability in [0, 1) that a reading is an outlier.
+        outlier_scale: an outlier's noise standard deviation over ``sigma``, >= 1.
     """
 
     name: str
     indices: tuple[int, ...]
     rate_hz: float
     sigma: tuple[float, ...] | float
+    gaps: tuple[tuple[float, float], ...] = ()
+    outlier_prob: float = 0.0
+    outlier_scale: float = 10.0
 
     def __post_init__(self) -> None:
         idx = tuple(int(i) for i in self.indices)
@@ -51,6 +67,28 @@ class Sensor:
         if not (np.all(np.isfinite(sig)) and np.all(sig > 0)):
             raise ValueError(f"{self.name}.sigma must be finite and > 0, got {self.sigma}")
         object.__setattr__(self, "sigma", tuple(float(s) for s in sig))
+        gaps = []
+        for g in self.gaps:
+            try:
+                a, b = (float(v) for v in g)
+            except (TypeError, ValueError):
+                raise ValueError(f"{self.name}.gaps must be pairs (start, end), got {g!r}") \
+                    from None
+            if not (math.isfinite(a) and math.isfinite(b) and 0 <= a < b):
+                raise ValueError(f"{self.name}.gaps: need 0 <= start < end, got {g!r}")
+            if gaps and a < gaps[-1][1]:
+                raise ValueError(f"{self.name}.gaps must be sorted and not overlap, got "
+                                 f"{self.gaps!r}")
+            gaps.append((a, b))
+        object.__setattr__(self, "gaps", tuple(gaps))
+        p, k = float(self.outlier_prob), float(self.outlier_scale)
+        if not (math.isfinite(p) and 0 <= p < 1):
+            raise ValueError(f"{self.name}.outlier_prob must be in [0, 1), got "
+                             f"{self.outlier_prob}")
+        if not (math.isfinite(k) and k >= 1):
+            raise ValueError(f"{self.name}.outlier_scale must be >= 1, got {self.outlier_scale}")
+        object.__setattr__(self, "outlier_prob", p)
+        object.__setattr__(self, "outlier_scale", k)
 
     @property
     def dim(self) -> int:
@@ -69,29 +107,87 @@ class Sensor:
 
     @property
     def R(self) -> Array:
-        """Measurement noise covariance, shape (dim, dim)."""
+        """Covariance of the measurement noise, shape (dim, dim): σ² for an ideal sensor,
+        ((1 - p) + p k²) σ² with outliers (p = outlier_prob, k = outlier_scale)."""
+        p, k = self.outlier_prob, self.outlier_scale
+        return np.diag(np.square(self.sigma)) * ((1.0 - p) + p * k * k)
+
+    @property
+    def R_inlier(self) -> Array:
+        """Covariance of an inlier reading's noise, diag(σ²)."""
         return np.diag(np.square(self.sigma))
 
-    def count(self, t: float) -> int:
-        """Number of samples taken in (0, t]: floor(t·f) with a tolerance for round-off."""
+    def log_likelihood(self, y: npt.ArrayLike, S_extra: npt.ArrayLike | float = 0.0) -> Array:
+        """Exact log-density of the noise at innovations ``y`` (..., dim), optionally
+        convolved with a Gaussian of covariance ``S_extra`` (..., dim, dim) (the predictive
+        spread of H x): log Σ_c π_c N(y; 0, S_extra + R_c) over the inlier / outlier
+        components."""
+        y = np.asarray(y, dtype=np.float64)
+        comps = [(1.0 - self.outlier_prob, self.R_inlier)]
+        if self.outlier_prob > 0:
+            comps.append((self.outlier_prob, self.R_inlier * self.outlier_scale**2))
+        out = []
+        for w, Rc in comps:
+            S = np.asarray(S_extra, dtype=np.float64) + Rc
+            L = np.linalg.cholesky(np.broadcast_to(S, (*y.shape, self.dim)))
+            u = np.linalg.solve(L, y[..., None])[..., 0]
+            logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+            out.append(math.log(w) - 0.5 * (np.sum(u * u, axis=-1) + logdet
+                                            + self.dim * math.log(2.0 * math.pi)))
+        return np.logaddexp.reduce(np.stack(out), axis=0) if len(out) > 1 else out[0]
+
+    def _ticks(self, t: float) -> int:
         return math.floor(t * self.rate_hz + _TICK_TOL)
 
+    def count(self, t: float) -> int:
+        """Number of readings taken in (0, t]: floor(t·f) with a tolerance for round-off,
+        less the instants inside gaps."""
+        n = self._ticks(t)
+        for a, b in self.gaps:
+            if a >= t:
+                break
+            n -= max(0, self._ticks(min(b, t)) - self._ticks(a))
+        return n
+
     def fires(self, t_prev: float, t: float) -> bool:
-        """True if a sample instant lies in (t_prev, t]."""
+        """True if a reading is taken in (t_prev, t]."""
         return self.count(t) > self.count(t_prev)
 
     def sample_times(self, t_end: float) -> Array:
-        """All sample instants in (0, t_end]."""
-        return np.arange(1, self.count(t_end) + 1) / self.rate_hz
+        """All reading instants in (0, t_end] (gaps left out)."""
+        t = np.arange(1, self._ticks(t_end) + 1) / self.rate_hz
+        if self.gaps:
+            keep = np.ones(t.size, dtype=bool)
+            k = np.arange(1, t.size + 1)
+            for a, b in self.gaps:
+                keep &= ~((k > self._ticks(a)) & (k <= self._ticks(b)))
+            t = t[keep]
+        return t
+
+    def first_time(self) -> float:
+        """The instant of the first reading (gaps skipped)."""
+        t = 1.0 / self.rate_hz
+        for a, b in self.gaps:
+            if t <= a + 1e-12:
+                break
+            if t <= b + 1e-12:
+                t = (self._ticks(b) + 1) / self.rate_hz
+        return t
 
     def ideal(self, x: npt.ArrayLike) -> Array:
         """Noise-free reading H x, batch-first: (..., 6) -> (..., dim)."""
         return np.asarray(x, dtype=np.float64)[..., list(self.indices)]
 
     def measure(self, x: npt.ArrayLike, rng: np.random.Generator) -> Array:
-        """A noisy reading H x + v, v ~ N(0, R), batch-first."""
+        """A noisy reading H x + v, batch-first: v ~ N(0, diag σ²), or with probability
+        ``outlier_prob`` per reading (all components together) σ scaled by ``outlier_scale``.
+        """
         z = self.ideal(x)
-        return z + rng.standard_normal(z.shape) * np.asarray(self.sigma)
+        v = rng.standard_normal(z.shape) * np.asarray(self.sigma)
+        if self.outlier_prob > 0:
+            out = rng.random(z.shape[:-1]) < self.outlier_prob
+            v = np.where(out[..., None], v * self.outlier_scale, v)
+        return z + v
 
 
 def dvl(rate_hz: float = 5.0, sigma: float = 0.01) -> Sensor:

@@ -37,7 +37,8 @@ from auv_gym.estimators.report import (
 from auv_gym.estimators.runner import run_open_loop
 from auv_gym.estimators.timing import ukf_speedup
 
-ISSUE_KEYS = {"scenario", "estimator", "rmse", "rmse_total", "anees", "anees_bounds",
+ISSUE_KEYS = {"scenario", "estimator", "rmse", "rmse_linear", "rmse_angular", "anees",
+              "anees_bounds",
               "frac_in_bounds", "anis", "us_per_predict", "us_per_update"}
 SMALL = ["--runs", "3", "--seed", "7", "--t-end", "1", "--scenario", "paper-high",
          "--scenario", "gyro-only", "--estimators", "predictor,ekf2,ukf", "--mc-paths", "300",
@@ -103,16 +104,24 @@ def test_rows_equal_the_library_on_the_same_truth(small, truth_small):
     rows = {r["estimator"]: r for r in doc["rows"] if r["scenario"] == "paper-high"}
     for name in ("ekf2", "ukf", "predictor"):
         # The predictor the slow way: a full run per truth run (the command runs it once).
-        m = evaluate(run_estimator(make_estimator(name, sc), truth), truth)
+        # The default scoring window starts after the first full set of readings (0.2 s:
+        # the first DVL reading).
+        assert r_tmin(rows[name]) == pytest.approx(0.2)
+        m = evaluate(run_estimator(make_estimator(name, sc), truth), truth, t_min=0.2)
         r = rows[name]
         np.testing.assert_allclose([r["rmse"][s] for s in STATE_NAMES], m.rmse, rtol=1e-12)
-        assert r["rmse_total"] == pytest.approx(m.rmse_total, rel=1e-12)
+        assert r["rmse_linear"] == pytest.approx(m.rmse_linear, rel=1e-12)
+        assert r["rmse_angular"] == pytest.approx(m.rmse_angular, rel=1e-12)
         assert r["anees"] == pytest.approx(m.nees.mean, rel=1e-9)
         assert r["frac_in_bounds"] == m.nees.fraction_inside
         for s, c in m.nis.items():
             assert r["anis"][s] == pytest.approx(c.mean, rel=1e-9)
             assert r["anis_frac_in_bounds"][s] == c.fraction_inside
         assert r["log_likelihood"] == pytest.approx(m.log_likelihood, rel=1e-9)
+
+
+def r_tmin(row):
+    return row["t_min"]
 
 
 def test_open_loop_runner_equals_the_full_runner(truth_small):
@@ -208,7 +217,8 @@ def test_filters_consistent_and_far_better_than_predictor(consistency_run, sc_na
     # The share of (strongly correlated) time steps inside: a majority (see
     # tests/test_estimators.py::test_filters_are_consistent for why not 95%).
     assert f["frac_in_bounds"] >= 0.6
-    assert f["rmse_total"] < p["rmse_total"] / 4
+    assert f["rmse_linear"] < p["rmse_linear"] / 4
+    assert f["rmse_angular"] < p["rmse_angular"] / 4
     assert all(f["rmse"][s] < p["rmse"][s] / 3 for s in STATE_NAMES)
     assert f["repairs"] == 0 and f["failures"] == 0
 
@@ -257,6 +267,14 @@ def test_scenarios_and_aliases():
     (["--runs", "ten"], "--runs"),
     (["--seed", "-1"], "--seed"),
     (["--t-end", "0"], "--t-end"),
+    (["--t-end", "1,2"], "--t-end"),
+    (["--t-min", "-1"], "--t-min"),
+    (["--t-min", "20"], "--t-min"),
+    (["--mc-dt", "0.01,0.02"], "--mc-dt"),
+    (["--estimators", "nosuchmodule:Filter"], "--estimators"),
+    (["--estimators", "math:pi"], "--estimators"),
+    (["--ref-particles", "5"], "--ref-particles"),
+    (["--enkf-inflation", "0.5"], "--enkf-inflation"),
     (["--mc-paths", "1"], "--mc-paths"),
     (["--closure-times", "0,50"], "--closure-times"),
     (["--enkf-members", "3"], "--enkf-members"),
@@ -275,3 +293,8 @@ def test_unwritable_out_exits_2_before_any_work(capsys, tmp_path):
     assert rc == 2 and out == "" and err.count("\n") == 1 and "--out" in err
     rc, out, err = run_cli(capsys, ["--out", str(blocker)])
     assert rc == 2 and out == "" and "--out" in err and "not a folder" in err
+    mine = tmp_path / "mine"  # a folder of the user's own files is refused, not wiped
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("x")
+    rc, out, err = run_cli(capsys, ["--out", str(mine)])
+    assert rc == 2 and out == "" and "--out" in err and (mine / "thesis.tex").exists()

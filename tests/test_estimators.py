@@ -103,7 +103,7 @@ def test_filters_are_consistent(results, sc_name, est):
 @pytest.mark.parametrize("est", ["ekf2", "ukf"])
 def test_filter_rmse_far_below_predictor(results, sc_name, est):
     f, p = results[sc_name, est], results[sc_name, "predictor"]
-    assert f.rmse_total < p.rmse_total / 4
+    assert f.rmse_linear < p.rmse_linear / 4 and f.rmse_angular < p.rmse_angular / 4
     assert np.all(f.rmse < p.rmse / 3)  # every state, velocities (DVL) and rates (gyro)
 
 
@@ -126,7 +126,7 @@ def test_consistency_check_has_power(truths):
     assert m.nees.fraction_inside < 0.5
 
 
-def test_enkf_reference_agrees_with_ekf(truths):
+def test_enkf_agrees_with_ekf(truths):
     truth = truths["paper-high"]
     sub = simulate_truth(truth.scenario.replace(t_end=2.0), 8, seed=5)
     enkf = evaluate(run_estimator(make_estimator("enkf", sub.scenario, n_members=200,
@@ -450,13 +450,15 @@ def test_noise_covariance_used_by_filters_is_b_bT():
 def test_benchmark_runs_every_estimator_on_the_same_truth():
     sc = scenario("thrust").replace(t_end=1.0)
     truth = simulate_truth(sc, 3, seed=6)
-    res = benchmark(sc, n_runs=3, truth=truth, options={"enkf": {"n_members": 50}})
+    res = benchmark(sc, n_runs=3, truth=truth, options={
+        "enkf": {"n_members": 50}, "pf": {"n_particles": 200}, "rbpf": {"n_particles": 100}})
     assert list(res.metrics) == list(ESTIMATORS)
+    assert res.t_min == pytest.approx(0.2)  # the first full set of readings (DVL at 5 Hz)
     d = res.as_dict()
     json.dumps(d, allow_nan=False)  # JSON-ready, no NaN
     assert d["n_runs"] == 3 and d["sensors"] == ["dvl", "gyro"]
     # Same truth: the EKF's metrics equal a direct run on that truth set.
-    direct = evaluate(run_estimator(make_estimator("ekf2", sc), truth), truth)
+    direct = evaluate(run_estimator(make_estimator("ekf2", sc), truth), truth, t_min=0.2)
     np.testing.assert_array_equal(res.metrics["ekf2"].rmse, direct.rmse)
     table = metrics_table(res).splitlines()
     assert len(table) == 2 + len(ESTIMATORS) and table[2].startswith("| predictor |")

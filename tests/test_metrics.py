@@ -49,9 +49,9 @@ def test_rmse_by_hand():
     est = np.zeros((2, 2, 6))
     est[0, 0, 0] = 2.0  # one error of 2 in vx among 4 samples: rmse_vx = sqrt(4/4) = 1
     est[:, :, 5] = 3.0  # r off by 3 everywhere: rmse_r = 3
-    per, total = rmse(est, truth)
+    per, lin, ang = rmse(est, truth)
     np.testing.assert_allclose(per, [1.0, 0, 0, 0, 0, 3.0])
-    assert total == pytest.approx(np.sqrt(1.0 + 9.0))
+    assert lin == pytest.approx(1.0) and ang == pytest.approx(3.0)  # apart, never summed
     with pytest.raises(ValueError, match="last axis 6"):
         rmse(np.zeros((3, 5)), np.zeros((3, 5)))
 
@@ -137,7 +137,7 @@ def test_evaluate_by_hand():
         repairs=np.array([1, 2]), failures=np.array([0, 0]))
     m = evaluate(runs, truth)
     np.testing.assert_allclose(m.rmse, [1, 0, 0, 0, 0, 0])
-    assert m.rmse_total == pytest.approx(1.0)
+    assert m.rmse_linear == pytest.approx(1.0) and m.rmse_angular == 0.0
     np.testing.assert_allclose(m.nees.average, [1.0, 1.0])
     assert m.nees.fraction_inside == 0.0  # 1 is far below the χ²(12)/2 bounds
     np.testing.assert_allclose(m.nis["dvl"].average, [2.0])

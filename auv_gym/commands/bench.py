@@ -37,7 +37,8 @@ import sys
 import time
 from typing import Any
 
-from auv_gym.cli import UsageError, output_folder, positive_int, print_json, times_list
+from auv_gym.cli import UsageError, float_list, positive_int, print_json, times_list
+from auv_gym.outputs import OutputError, check_replaceable, staged_dir
 
 DEFAULT_RUNS = 10
 DEFAULT_MC_PATHS = 4000
@@ -71,9 +72,27 @@ def add_parser(subparsers: Any) -> None:
                    help="paper-low, paper-high, rough-sea, thrust (= force-proportional), "
                         "dvl-only, gyro-only or all (default); repeatable")
     e.add_argument("--estimators", default="all", metavar="NAME,..",
-                   help="predictor, ekf2, ekf1, ukf, enkf or all (default)")
+                   help=f"{', '.join(_estimator_help())}; all (default: the built-ins); an "
+                        "installed plug-in's name (entry-point group auv_gym.estimators) or "
+                        "package.module:Attribute (an Estimator subclass or a factory "
+                        "f(scenario) -> Estimator)")
     e.add_argument("--t-end", default=None, metavar="T",
-                   help="horizon of every scenario, s (default the scenarios' 10 s)")
+                   help="horizon of every scenario, s (default each scenario's own)")
+    e.add_argument("--t-min", default="auto", metavar="T|auto",
+                   help="score RMSE and NEES from this time on, s (default auto: after the "
+                        "first full set of readings, so the prior draw at t = 0 does not "
+                        "dominate)")
+    e.add_argument("--pf-particles", default="2000", metavar="P",
+                   help="particles of the pf, >= 10 (default 2000)")
+    e.add_argument("--rbpf-particles", default="1000", metavar="P",
+                   help="particles of the rbpf, >= 10 (default 1000)")
+    e.add_argument("--ref-particles", default="0", metavar="P",
+                   help="particles of the reference posterior (an RBPF on its own seed "
+                        "stream) every estimator is also scored against: mean distance in "
+                        "σ and covariance ratio; 0 (default) skips it")
+    e.add_argument("--enkf-inflation", default="1.0", metavar="F",
+                   help="multiplicative inflation of the EnKF's forecast anomalies, >= 1 "
+                        "(default 1: none)")
     e.add_argument("--mc-paths", default=str(DEFAULT_MC_PATHS), metavar="M",
                    help="Monte Carlo paths of the predictor checks, >= 2, or 0 to skip them "
                         f"(default {DEFAULT_MC_PATHS})")
@@ -96,10 +115,45 @@ def add_parser(subparsers: Any) -> None:
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.add_argument("--out", default=None, metavar="DIR",
                    help="also write table.md, results.json, PNG plots and one .rrd per "
-                        "scenario to DIR (created)")
+                        "scenario to DIR (staged: DIR is replaced whole on success, never "
+                        "left half-written)")
     e.add_argument("--progress", action="store_true",
                    help="progress bar on stderr even when it is not a terminal")
     e.set_defaults(run=run)
+
+
+def _estimator_help() -> list[str]:
+    from auv_gym.estimators.registry import ESTIMATORS
+
+    return [f"{k} ({v.help})" for k, v in ESTIMATORS.items()]
+
+
+def _one_number(option: str, text: str) -> float:
+    vals = float_list(option, text)
+    if len(vals) != 1:
+        raise UsageError(f"{option}: expected one number, got {text!r}")
+    return vals[0]
+
+
+def _estimator_names(option: str, text: str) -> list[str]:
+    """Registry names, 'all', installed plug-ins or module:Attr entries."""
+    from auv_gym.estimators.registry import ESTIMATORS, resolve
+
+    out: list[str] = []
+    for part in str(text).split(","):
+        name = part.strip()
+        if not name:
+            raise UsageError(f"{option}: empty entry in {text!r}")
+        new = list(ESTIMATORS) if name == "all" else [name]
+        for n in new:
+            if n not in ESTIMATORS:
+                try:
+                    resolve(n)
+                except ValueError as err:
+                    raise UsageError(f"{option}: {err}") from None
+            if n not in out:
+                out.append(n)
+    return out
 
 
 def _int(option: str, text: str, minimum: int) -> int:
@@ -137,7 +191,9 @@ def _command(args: argparse.Namespace) -> str:
     defaults = {"runs": str(DEFAULT_RUNS), "seed": "0", "estimators": "all", "t_end": None,
                 "mc_paths": str(DEFAULT_MC_PATHS), "mc_dt": "0.01",
                 "closure_times": "25,50,75,100", "ukf_steps": "200", "ukf_repeats": "5",
-                "clock": "cpu", "enkf_members": "200"}
+                "clock": "cpu", "enkf_members": "200", "t_min": "auto",
+                "pf_particles": "2000", "rbpf_particles": "1000", "ref_particles": "0",
+                "enkf_inflation": "1.0"}
     for key, default in defaults.items():
         value = getattr(args, key)
         if key == "runs" or value != default:
@@ -177,24 +233,37 @@ class _Progress:
 def run(args: argparse.Namespace) -> int:
     if args.bench != "estimators":  # pragma: no cover (argparse only offers estimators)
         raise UsageError(f"bench: unknown benchmark {args.bench!r}")
-    from auv_gym.estimators import ESTIMATORS
     from auv_gym.estimators import report as rp
+    from auv_gym.estimators.registry import ESTIMATORS, resolve
     from auv_gym.estimators.timing import CLOCKS, ukf_speedup
 
     n_runs = _int("--runs", args.runs, 2)
     seed = _int("--seed", args.seed, 0)
     scen_names = _names("--scenario", args.scenario or ["all"], rp.BENCH_SCENARIOS,
                         rp.SCENARIO_ALIASES)
-    est_names = _names("--estimators", [args.estimators], ESTIMATORS, {})
+    est_names = _estimator_names("--estimators", args.estimators)
     t_end = None
     if args.t_end is not None:
-        (t_end,) = times_list("--t-end", args.t_end)
+        t_end = _one_number("--t-end", args.t_end)
         if t_end <= 0:
-            raise UsageError(f"--t-end: must be > 0, got {t_end}")
+            raise UsageError(f"--t-end: must be > 0, got {args.t_end!r}")
+    t_min: float | None = None
+    if args.t_min.strip().lower() != "auto":
+        t_min = _one_number("--t-min", args.t_min)
+        if t_min < 0:
+            raise UsageError(f"--t-min: must be >= 0 or auto, got {args.t_min!r}")
+    pf_particles = _int("--pf-particles", args.pf_particles, 10)
+    rbpf_particles = _int("--rbpf-particles", args.rbpf_particles, 10)
+    ref_particles = _int("--ref-particles", args.ref_particles, 0)
+    if 0 < ref_particles < 10:
+        raise UsageError(f"--ref-particles: must be 0 (skip) or >= 10, got {ref_particles}")
+    inflation = _one_number("--enkf-inflation", args.enkf_inflation)
+    if inflation < 1:
+        raise UsageError(f"--enkf-inflation: must be >= 1, got {args.enkf_inflation!r}")
     mc_paths = _int("--mc-paths", args.mc_paths, 0)
     if mc_paths == 1:
         raise UsageError("--mc-paths: must be 0 (skip) or >= 2, got 1")
-    (mc_dt,) = times_list("--mc-dt", args.mc_dt)
+    mc_dt = _one_number("--mc-dt", args.mc_dt)
     if not 0 < mc_dt <= 0.1:
         raise UsageError(f"--mc-dt: must be in (0, 0.1] s, got {mc_dt}")
     closure_times: list[float] = []
@@ -208,17 +277,32 @@ def run(args: argparse.Namespace) -> int:
     if args.clock not in CLOCKS:
         raise UsageError(f"--clock: expected wall or cpu, got {args.clock!r}")
     members = _int("--enkf-members", args.enkf_members, 10)
-    out_dir = output_folder("--out", args.out)
+    out_dir = None
+    if args.out is not None:
+        try:
+            out_dir = check_replaceable(args.out)
+        except OutputError as err:
+            raise UsageError(f"--out: {err}") from None
 
     scenarios = []
     for name in scen_names:
         sc = rp.bench_scenario(name)
         scenarios.append(sc if t_end is None else sc.replace(t_end=t_end))
+    for sc in scenarios:
+        if t_min is not None and t_min >= sc.t_end:
+            raise UsageError(f"--t-min: {t_min:g} s leaves nothing to score in "
+                             f"{sc.name!r} (horizon {sc.t_end:g} s)")
     closure_sc = [sc for sc in scenarios if sc.name in rp.CLOSURE_SCENARIOS] \
         if mc_paths and closure_times else []
-    options = {"enkf": {"n_members": members, "seed": seed}}
+    options = {"enkf": {"n_members": members, "inflation": inflation},
+               "pf": {"n_particles": pf_particles}, "rbpf": {"n_particles": rbpf_particles}}
 
-    per_sc = sum(1 if e in rp.OPEN_LOOP else n_runs for e in est_names)
+    def open_loop(name: str) -> bool:
+        return name in ESTIMATORS and ESTIMATORS[name].open_loop
+
+    for name in est_names:  # plug-ins are imported (and checked) before any work
+        resolve(name)
+    per_sc = sum(1 if open_loop(e) else n_runs for e in est_names)
     total = len(scenarios) * per_sc
     progress = _Progress(bool(args.progress or sys.stderr.isatty()), total)
     t_start = time.perf_counter()
@@ -233,7 +317,8 @@ def run(args: argparse.Namespace) -> int:
                 check_times = rp.check_times_for(sc.t_end)
             rep = rp.run_scenario(sc, est_names, n_runs=n_runs, seed=seed, options=options,
                                   check_times=check_times, mc_paths=max(mc_paths, 2),
-                                  mc_dt=mc_dt, on_run=progress)
+                                  mc_dt=mc_dt, on_run=progress, t_min=t_min,
+                                  reference_particles=ref_particles)
             checked.add(key)
             reports.append(rep)
         progress.describe("closure check")
@@ -255,19 +340,26 @@ def run(args: argparse.Namespace) -> int:
         "t_end": {sc.name: sc.t_end for sc in scenarios},
         "truth": {"scheme": "sra", "dt": 0.01},
         "mc_paths": mc_paths, "mc_dt": mc_dt, "closure_times": closure_times,
-        "enkf_members": members, "ukf_steps": ukf_steps, "ukf_repeats": ukf_repeats,
+        "enkf_members": members, "enkf_inflation": inflation,
+        "pf_particles": pf_particles, "rbpf_particles": rbpf_particles,
+        "ref_particles": ref_particles, "t_min": {r.scenario.name: r.result.t_min
+                                                  for r in reports},
+        "ukf_steps": ukf_steps, "ukf_repeats": ukf_repeats,
         "clock": args.clock, "elapsed_s": elapsed,
     }
     doc = rp.results_document(reports, closures, speed, settings)
     md = rp.markdown_report(reports, closures, speed, settings)
     if out_dir is not None:
         try:
-            (out_dir / "table.md").write_text(md)
-            (out_dir / "results.json").write_text(json.dumps(doc, allow_nan=False, indent=1)
-                                                  + "\n")
-            for rep in reports:
-                rp.plot_scenario(rep, out_dir)
-                rp.write_recording(rep, out_dir / f"{rep.scenario.name}.rrd")
+            with staged_dir(out_dir, info={"command": settings["command"]}) as stage:
+                (stage / "table.md").write_text(md)
+                (stage / "results.json").write_text(json.dumps(doc, allow_nan=False,
+                                                               indent=1) + "\n")
+                for rep in reports:
+                    rp.plot_scenario(rep, stage)
+                    rp.write_recording(rep, stage / f"{rep.scenario.name}.rrd")
+        except OutputError as err:
+            raise UsageError(f"--out: {err}") from None
         except OSError as err:
             raise UsageError(f"--out: cannot write to {str(out_dir)!r}: "
                              f"{err.strerror or err}") from None

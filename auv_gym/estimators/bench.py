@@ -9,8 +9,9 @@ Monte Carlo samples of the SDE. Both return objects with ``as_dict()`` (JSON-rea
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,39 +20,75 @@ import numpy.typing as npt
 
 from auv_gym.dynamics import STATE_DIM, STATE_NAMES
 from auv_gym.estimators.base import Estimator
-from auv_gym.estimators.ekf import ContinuousDiscreteEKF
-from auv_gym.estimators.ensemble import SDEEnsembleKF
-from auv_gym.estimators.metrics import EstimatorMetrics, PredictorCheck, evaluate, predictor_vs_mc
-from auv_gym.estimators.predictor import MomentPredictor
-from auv_gym.estimators.runner import run_estimator
-from auv_gym.estimators.truth import Scenario, TruthSet, simulate_truth
-from auv_gym.estimators.ukf import BatchedUKF
+from auv_gym.estimators.metrics import (
+    EstimatorMetrics,
+    PredictorCheck,
+    ReferenceScore,
+    evaluate,
+    predictor_vs_mc,
+    versus_reference,
+)
+from auv_gym.estimators.registry import ESTIMATORS, Resolved, resolve, resolve_all
+from auv_gym.estimators.runner import EstimatorRuns, run_estimator, run_open_loop
+from auv_gym.estimators.truth import (
+    Scenario,
+    TruthSet,
+    default_t_min,
+    int_seed,
+    seed_stream,
+    simulate_truth,
+)
 from auv_gym.integrators import sample_paths
 from auv_gym.moments import predict
 from auv_gym.sensors import SensorSuite
 
-#: Estimator names accepted by :func:`make_estimator`, in report order.
-ESTIMATORS = ("predictor", "ekf2", "ekf1", "ukf", "enkf")
+#: Particles of the reference posterior (the RBPF) unless told otherwise.
+REFERENCE_PARTICLES = 2000
 
 
 def make_estimator(name: str, sc: Scenario, **options: Any) -> Estimator:
-    """Build the estimator ``name`` (one of :data:`ESTIMATORS`) for scenario ``sc``.
+    """Build the estimator ``name`` (a key of :data:`ESTIMATORS`, an installed plug-in or
+    ``module:Attr``) for scenario ``sc``.
 
     The estimator is told the scenario's true model (vehicle, noise, tau); ``options``
     go to its constructor (e.g. ``n_members``, ``seed`` for ``enkf``).
     """
-    args = (sc.params, sc.noise, sc.tau_array)
-    if name == "predictor":
-        return MomentPredictor(*args, **options)
-    if name == "ekf2":
-        return ContinuousDiscreteEKF(*args, second_order=True, **options)
-    if name == "ekf1":
-        return ContinuousDiscreteEKF(*args, second_order=False, **options)
-    if name == "ukf":
-        return BatchedUKF(*args, **options)
-    if name == "enkf":
-        return SDEEnsembleKF(*args, **options)
-    raise ValueError(f"unknown estimator {name!r}; known: {', '.join(ESTIMATORS)}")
+    return resolve(name).spec.factory(sc, **options)
+
+
+def estimator_seed(seed: int | None, name: str) -> int | None:
+    """The seed a stochastic estimator ``name`` gets from benchmark seed ``seed``: its own
+    stream (:func:`~auv_gym.estimators.truth.seed_stream`), never the truth's."""
+    return None if seed is None else int_seed(seed_stream(seed, f"estimator:{name}"))
+
+
+def run_resolved(res: Resolved, sc: Scenario, truth: TruthSet, options: dict[str, Any],
+                 seed: int | None, sensors: SensorSuite | None = None,
+                 on_run: Callable[[], object] | None = None) -> EstimatorRuns:
+    """Build one resolved estimator and run it on every truth run (open-loop ones once)."""
+    opts = dict(options)
+    if res.spec.stochastic and "seed" not in opts:
+        opts["seed"] = estimator_seed(seed, res.name)
+    est = res.spec.factory(sc, **opts)
+    if res.spec.open_loop:
+        runs = run_open_loop(est, truth, sensors=sensors)
+        if on_run is not None:
+            on_run()
+    else:
+        runs = run_estimator(est, truth, sensors=sensors, on_run=on_run)
+    if runs.name != res.name:
+        runs = dataclasses.replace(runs, name=res.name)
+    return runs
+
+
+def reference_runs(sc: Scenario, truth: TruthSet, n_particles: int, seed: int | None,
+                   sensors: SensorSuite | None = None) -> EstimatorRuns:
+    """The reference posterior: the RBPF with ``n_particles`` (exact as they grow), on its
+    own seed stream (not the table's rbpf row's)."""
+    res = Resolved("reference", ESTIMATORS["rbpf"])
+    s = None if seed is None else int_seed(seed_stream(seed, "reference"))
+    return run_resolved(res, sc, truth, {"n_particles": int(n_particles), "seed": s}, seed,
+                        sensors=sensors)
 
 
 @dataclass(frozen=True)
@@ -63,12 +100,17 @@ class BenchmarkResult:
         n_runs: N.
         seed: the truth seed.
         metrics: per estimator name, its :class:`EstimatorMetrics`, in run order.
+        reference: per estimator name, its score against the reference posterior (the
+            RBPF with many particles); empty if no reference was run.
+        t_min: start of the scoring window, s.
     """
 
     scenario: Scenario
     n_runs: int
     seed: int | None
     metrics: dict[str, EstimatorMetrics]
+    reference: dict[str, ReferenceScore] = dataclasses.field(default_factory=dict)
+    t_min: float = 0.0
 
     def as_dict(self, full: bool = False) -> dict[str, Any]:
         return {
@@ -77,17 +119,18 @@ class BenchmarkResult:
             "seed": self.seed,
             "t_end": self.scenario.t_end,
             "sensors": list(self.scenario.sensors.names),
+            "t_min": self.t_min,
             "estimators": {k: v.as_dict(full) for k, v in self.metrics.items()},
+            "reference": {k: v.as_dict() for k, v in self.reference.items()},
         }
 
 
-def prepare_truth(sc: Scenario, estimators: Sequence[str], n_runs: int, seed: int,
+def prepare_truth(sc: Scenario, estimators: Sequence[Any], n_runs: int, seed: int | None,
                   truth: TruthSet | None) -> TruthSet:
-    """Check the estimator names and return the truth runs to score them on: ``truth`` if
-    given (it must belong to ``sc``), else ``n_runs`` fresh runs drawn with ``seed``."""
-    unknown = [e for e in estimators if e not in ESTIMATORS]
-    if unknown:
-        raise ValueError(f"unknown estimator(s) {unknown}; known: {', '.join(ESTIMATORS)}")
+    """Check the estimators (:func:`~auv_gym.estimators.registry.resolve_all`) and return
+    the truth runs to score them on: ``truth`` if given (it must belong to ``sc``), else
+    ``n_runs`` fresh runs drawn with ``seed``."""
+    resolve_all(estimators)
     if truth is None:
         return simulate_truth(sc, n_runs, seed=seed)
     if truth.scenario != sc:
@@ -95,37 +138,52 @@ def prepare_truth(sc: Scenario, estimators: Sequence[str], n_runs: int, seed: in
     return truth
 
 
-def benchmark(sc: Scenario, estimators: Sequence[str] = ESTIMATORS, n_runs: int = 20,
+def benchmark(sc: Scenario, estimators: Sequence[Any] = tuple(ESTIMATORS), n_runs: int = 20,
               seed: int | None = 0, options: dict[str, dict[str, Any]] | None = None,
               sensors: SensorSuite | None = None, truth: TruthSet | None = None,
-              t_min: float = 0.0) -> BenchmarkResult:
-    """Run the named estimators on the same ``n_runs`` truth runs of ``sc``.
+              t_min: float | None = None, reference_particles: int = 0) -> BenchmarkResult:
+    """Run the estimators on the same ``n_runs`` truth runs of ``sc``.
 
     Args:
         sc: the scenario.
-        estimators: names from :data:`ESTIMATORS`.
+        estimators: each a name of :data:`ESTIMATORS` (or an installed plug-in, or
+            ``"module:Attr"``), an :class:`Estimator` instance, an Estimator subclass or a
+            factory ``f(scenario, **options) -> Estimator``.
         n_runs: truth runs N (ignored if ``truth`` is given).
-        seed: truth seed.
-        options: per estimator name, constructor options.
+        seed: truth seed; stochastic estimators get their own streams derived from it.
+        options: per estimator label, constructor options.
         sensors: a sub-suite of the scenario's sensors to use (e.g. one switched off);
             default all.
         truth: reuse already drawn truth runs of ``sc``.
-        t_min: score RMSE/NEES from this time on (see :func:`evaluate`).
+        t_min: score RMSE/NEES from this time on; default after the first full set of
+            readings (:func:`~auv_gym.estimators.truth.default_t_min`).
+        reference_particles: if > 0, also run the reference posterior (the RBPF with
+            this many particles) and score every estimator against it.
     """
+    resolved = resolve_all(estimators)
     truth = prepare_truth(sc, estimators, n_runs, seed, truth)
+    if t_min is None:
+        t_min = default_t_min(sensors if sensors is not None else sc.sensors)
     opts = options or {}
     out: dict[str, EstimatorMetrics] = {}
-    for name in estimators:
-        est = make_estimator(name, sc, **opts.get(name, {}))
-        out[name] = evaluate(run_estimator(est, truth, sensors=sensors), truth, t_min=t_min)
-    return BenchmarkResult(scenario=sc, n_runs=truth.n_runs, seed=truth.seed, metrics=out)
+    all_runs: dict[str, EstimatorRuns] = {}
+    for res in resolved:
+        runs = run_resolved(res, sc, truth, opts.get(res.name, {}), seed, sensors=sensors)
+        all_runs[res.name] = runs
+        out[res.name] = evaluate(runs, truth, t_min=t_min)
+    ref: dict[str, ReferenceScore] = {}
+    if reference_particles > 0:
+        r = reference_runs(sc, truth, reference_particles, seed, sensors=sensors)
+        ref = {k: versus_reference(v, r, t_min=t_min) for k, v in all_runs.items()}
+    return BenchmarkResult(scenario=sc, n_runs=truth.n_runs, seed=truth.seed, metrics=out,
+                           reference=ref, t_min=float(t_min))
 
 
 def metrics_table(result: BenchmarkResult) -> str:
-    """Markdown table: RMSE per state and total, ANEES (mean, share inside), ANIS per
-    sensor, log-likelihood, median µs per predict / update, repairs."""
+    """Markdown table: RMSE per state, of v (m/s) and of ω (rad/s), ANEES (mean, share
+    inside), ANIS per sensor, log-likelihood, median µs per predict / update, repairs."""
     sensors = list(result.scenario.sensors.names)
-    head = (["estimator"] + [f"RMSE {n}" for n in STATE_NAMES] + ["RMSE total", "ANEES",
+    head = (["estimator"] + [f"RMSE {n}" for n in STATE_NAMES] + ["RMSE v", "RMSE ω", "ANEES",
             "in 95%"] + [f"ANIS {s}" for s in sensors]
             + ["log-lik", "µs/predict", "µs/update", "repairs"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -136,7 +194,8 @@ def metrics_table(result: BenchmarkResult) -> str:
     for name, m in result.metrics.items():
         anis = [f"{m.nis[s].mean:.2f}" if s in m.nis and math.isfinite(m.nis[s].mean)
                 else "–" for s in sensors]
-        row = ([name] + [f"{v:.2e}" for v in m.rmse] + [f"{m.rmse_total:.2e}",
+        row = ([name] + [f"{v:.2e}" for v in m.rmse]
+               + [f"{m.rmse_linear:.2e}", f"{m.rmse_angular:.2e}",
                f"{m.nees.mean:.2f}", f"{100 * m.nees.fraction_inside:.0f}%"] + anis
                + [f"{m.log_likelihood:.1f}", us(m.predict_wall_median),
                   us(m.update_wall_median), str(m.repairs)])
@@ -147,10 +206,13 @@ def metrics_table(result: BenchmarkResult) -> str:
 def predictor_check(sc: Scenario, times: npt.ArrayLike, n_paths: int = 4000,
                     seed: int | None = 0, dt: float = 0.01, scheme: str = "sra",
                     second_order: bool = True, P0: npt.ArrayLike | None = None,
-                    backend: str = "numpy") -> PredictorCheck:
+                    backend: str = "numpy", purpose: str = "predictor-check"
+                    ) -> PredictorCheck:
     """The moment predictor (eq. 5, from N(m0, P0)) against Monte Carlo of the SDE.
 
-    Initial states x0 ~ N(m0, P0) per path; paths by
+    Initial states x0 ~ N(m0, P0) per path, from the seed stream ``purpose``
+    (:func:`~auv_gym.estimators.truth.seed_stream`: never the truth runs' x0 stream, and
+    another stream for each check); paths by
     :func:`auv_gym.integrators.sample_paths`; metrics by
     :func:`~auv_gym.estimators.metrics.predictor_vs_mc` at ``times`` (all > 0 unless P0 is
     positive definite, which the scenarios' is).
@@ -171,9 +233,10 @@ def predictor_check(sc: Scenario, times: npt.ArrayLike, n_paths: int = 4000,
         if lam.min() < -1e-12 * max(1.0, float(np.abs(lam).max())):
             raise ValueError("P0 must be positive semi-definite") from None
         root = V * np.sqrt(np.clip(lam, 0.0, None))
-    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+    s_x0, s_path = seed_stream(seed, purpose).spawn(2)
+    rng = np.random.default_rng(s_x0)
     x0 = sc.m0 + rng.standard_normal((n_paths, STATE_DIM)) @ root.T
-    path_seed = None if seed is None else int(seed) + 1
+    path_seed = None if seed is None else int_seed(s_path)
     paths = sample_paths(sc.params, sc.noise, x0, sc.tau_array, t, n_paths=n_paths, dt=dt,
                          scheme=scheme, seed=path_seed, backend=backend)
     ref = predict(sc.params, sc.noise, sc.m0, sc.tau_array, t, P0=P_init,

@@ -1,11 +1,15 @@
-"""Sampling reference: an ensemble Kalman filter whose members follow the SDE (SPEC §6).
+"""An ensemble Kalman filter whose members follow the SDE (SPEC §6), with inflation.
 
 :class:`SDEEnsembleKF` is a filterpy ``EnsembleKalmanFilter`` whose members are propagated
 by the project's SDE integrator (:func:`auv_gym.integrators.propagate`, Rößler SRA1 by
 default): each member is a sample path of eq. 3 with its own Brownian increments, so the
 forecast ensemble carries the full non-Gaussian law of the SDE (no linearization, no
-closure, no added Q). This is the "truth-like" reference; its only approximations are the
-Gaussian (linear-update) analysis step and the finite ensemble.
+closure, no added Q). Its approximations are the Gaussian (linear-update) analysis step and
+the finite ensemble. It is *not* a reference posterior: at 200 members without inflation it
+is measurably overconfident (the sampling error of the gain and of the ensemble covariance
+shrinks the spread); ``inflation`` > 1 multiplies the forecast anomalies (x_i - x̄) by that
+factor before each analysis (Anderson & Anderson 1999). The benchmark's reference
+posterior is the RBPF (:mod:`auv_gym.estimators.rbpf`).
 
 Differences from filterpy 2.0.0's own ``predict``/``update`` (which are overridden):
 
@@ -41,6 +45,7 @@ class SDEEnsembleKF(Estimator, EnsembleKalmanFilter):
         n_members: ensemble size, >= 10.
         dt: largest SDE step, s.
         scheme: "sra" (default) or "em".
+        inflation: multiplicative inflation of the forecast anomalies, >= 1 (1: none).
         seed: seed of the estimator's generator, drawn from at reset (initial members),
             predict (Brownian increments) and update (perturbed observations); successive
             runs continue the stream, so a benchmark is reproducible as a whole.
@@ -49,7 +54,7 @@ class SDEEnsembleKF(Estimator, EnsembleKalmanFilter):
 
     def __init__(self, params: VehicleParams, noise: NoiseModel, tau: npt.ArrayLike,
                  n_members: int = 200, dt: float = 0.01, scheme: str = "sra",
-                 seed: int | None = 0, name: str = "enkf") -> None:
+                 inflation: float = 1.0, seed: int | None = 0, name: str = "enkf") -> None:
         Estimator.__init__(self, params, noise, tau)
         if isinstance(n_members, bool) or not isinstance(n_members, int | np.integer) \
                 or n_members < 10:
@@ -58,6 +63,9 @@ class SDEEnsembleKF(Estimator, EnsembleKalmanFilter):
             raise ValueError(f"dt must be finite and > 0, got {dt}")
         if scheme not in ("sra", "em"):
             raise ValueError(f"scheme must be 'sra' or 'em', got {scheme!r}")
+        if not (np.isfinite(inflation) and inflation >= 1):
+            raise ValueError(f"inflation must be finite and >= 1, got {inflation}")
+        self.inflation = float(inflation)
         self.rng = np.random.default_rng(seed)
         self.sde_dt = float(dt)
         self.scheme = scheme
@@ -98,6 +106,9 @@ class SDEEnsembleKF(Estimator, EnsembleKalmanFilter):
         """Perturbed-observation analysis; returns the ensemble innovation (y, S)."""
         N = self.N
         R = sensor.R
+        if self.inflation != 1.0:
+            m = self.sigmas.mean(axis=0)
+            self.sigmas = m + self.inflation * (self.sigmas - m)
         hs = self.sigmas[:, list(sensor.indices)]
         z_mean = hs.mean(axis=0)
         dx = self.sigmas - self.sigmas.mean(axis=0)

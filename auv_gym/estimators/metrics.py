@@ -1,6 +1,7 @@
 """Metrics of the estimation benchmark (SPEC §6).
 
-Per scenario and estimator: RMSE per state and in total; ANEES (NEES averaged over the N
+Per scenario and estimator: RMSE per state, of the linear velocity (m/s) and of the angular
+velocity (rad/s), reported apart (never summed across units); ANEES (NEES averaged over the N
 runs at each time) with its two-sided 95% chi-square bounds ``chi2.ppf([0.025, 0.975],
 n N) / N`` (n = 6 states) and the fraction of time steps inside them; ANIS likewise per
 sensor (n = that sensor's measurement dimension); the total log-likelihood of the
@@ -31,12 +32,14 @@ __all__ = [
     "ConsistencyStats",
     "EstimatorMetrics",
     "PredictorCheck",
+    "ReferenceScore",
     "chi2_bounds",
     "consistency",
     "evaluate",
     "nees",
     "predictor_vs_mc",
     "rmse",
+    "versus_reference",
 ]
 
 
@@ -62,18 +65,18 @@ def chi2_bounds(dim: int, n_runs: int | npt.ArrayLike, level: float = 0.95
     return lo, hi
 
 
-def rmse(x_est: npt.ArrayLike, x_true: npt.ArrayLike) -> tuple[Array, float]:
+def rmse(x_est: npt.ArrayLike, x_true: npt.ArrayLike) -> tuple[Array, float, float]:
     """Root-mean-square error over all leading axes (runs, times).
 
     Returns:
-        (per state, shape (6,); total = sqrt of the mean squared error norm, i.e.
-        sqrt(Σ_i rmse_i²); it mixes m/s and rad/s, read it per state for physics).
+        (per state, shape (6,); linear = sqrt(E|v - v̂|²) in m/s; angular =
+        sqrt(E|ω - ω̂|²) in rad/s). The two are kept apart: a sum would add m/s to rad/s.
     """
     e = np.asarray(x_est, dtype=np.float64) - np.asarray(x_true, dtype=np.float64)
     if e.shape[-1] != STATE_DIM:
         raise ValueError(f"states must have last axis 6, got shape {e.shape}")
     mse = np.mean(e.reshape(-1, STATE_DIM) ** 2, axis=0)
-    return np.sqrt(mse), float(np.sqrt(np.sum(mse)))
+    return np.sqrt(mse), float(np.sqrt(np.sum(mse[:3]))), float(np.sqrt(np.sum(mse[3:])))
 
 
 def nees(x_est: npt.ArrayLike, P: npt.ArrayLike, x_true: npt.ArrayLike) -> Array:
@@ -169,7 +172,9 @@ class EstimatorMetrics:
     Attributes:
         name: estimator label.
         rmse: per state (6,), over runs and evaluation times.
-        rmse_total: sqrt(Σ rmse_i²).
+        rmse_linear: sqrt(E|v - v̂|²), m/s.
+        rmse_angular: sqrt(E|ω - ω̂|²), rad/s.
+        t_min: the start of the scoring window of RMSE and NEES, s.
         nees: ANEES statistics over the evaluation times (dim 6).
         nis: per sensor, ANIS statistics over that sensor's updates.
         log_likelihood: total log-likelihood of all readings, averaged over runs.
@@ -180,7 +185,8 @@ class EstimatorMetrics:
 
     name: str
     rmse: Array
-    rmse_total: float
+    rmse_linear: float
+    rmse_angular: float
     nees: ConsistencyStats
     nis: dict[str, ConsistencyStats]
     log_likelihood: float
@@ -188,13 +194,16 @@ class EstimatorMetrics:
     update_wall_median: float | None
     repairs: int
     failures: int
+    t_min: float = 0.0
 
     def as_dict(self, full: bool = False) -> dict[str, Any]:
         """Plain-Python summary (JSON-ready; ``full`` adds the per-step averages)."""
         return {
             "name": self.name,
             "rmse": dict(zip(STATE_NAMES, (float(v) for v in self.rmse))),
-            "rmse_total": self.rmse_total,
+            "rmse_linear": self.rmse_linear,
+            "rmse_angular": self.rmse_angular,
+            "t_min": self.t_min,
             "anees": self.nees.as_dict(full),
             "anis": {k: v.as_dict(full) for k, v in self.nis.items()},
             "log_likelihood": self.log_likelihood,
@@ -213,8 +222,10 @@ def evaluate(runs: Any, truth: Any, level: float = 0.95, t_min: float = 0.0
         runs: the estimator's runs (x, P at the truth's evaluation times).
         truth: the :class:`~auv_gym.estimators.truth.TruthSet` they ran on.
         level: the two-sided level of the χ² bounds (0.95 in SPEC §6).
-        t_min: score RMSE and NEES only at evaluation times >= t_min (e.g. to leave out
-            the transient from the prior); NIS, log-likelihood and timings use all steps.
+        t_min: score RMSE and NEES only at evaluation times >= t_min (the benchmark
+            starts after the first full set of readings,
+            :func:`~auv_gym.estimators.truth.default_t_min`, so the prior draw at t = 0
+            does not dominate); NIS, log-likelihood and timings use all steps.
             Failed updates (NaN NIS) are left out of ANIS and counted there; their
             log-likelihood counts as 0 and the failures are reported.
     """
@@ -225,7 +236,7 @@ def evaluate(runs: Any, truth: Any, level: float = 0.95, t_min: float = 0.0
     if not np.any(keep):
         raise ValueError(f"t_min = {t_min} leaves no evaluation time")
     x, P, xt = runs.x[:, keep], runs.P[:, keep], truth.states[:, keep]
-    per_state, total = rmse(x, xt)
+    per_state, lin, ang = rmse(x, xt)
     ne = consistency(nees(x, P, xt), STATE_DIM, level)
     nis = {k: consistency(v, runs.sensor_dims[k], level) for k, v in runs.nis.items()}
     if runs.log_likelihood:
@@ -238,11 +249,63 @@ def evaluate(runs: Any, truth: Any, level: float = 0.95, t_min: float = 0.0
         return float(np.median(a)) if a.size else None
 
     return EstimatorMetrics(
-        name=runs.name, rmse=per_state, rmse_total=total, nees=ne, nis=nis,
+        name=runs.name, rmse=per_state, rmse_linear=lin, rmse_angular=ang, nees=ne, nis=nis,
         log_likelihood=ll, predict_wall_median=med(runs.predict_wall),
         update_wall_median=med(runs.update_wall), repairs=int(runs.repairs.sum()),
-        failures=int(runs.failures.sum()),
+        failures=int(runs.failures.sum()), t_min=float(t_min),
     )
+
+
+@dataclass(frozen=True)
+class ReferenceScore:
+    """An estimator's belief against the reference posterior N(x_ref, P_ref) on the same
+    runs (the RBPF with many particles: exact as they grow), not against the truth.
+
+    Attributes:
+        mean_sigma: mean over runs and scored times of
+            sqrt((x - x_ref)ᵀ P_ref⁻¹ (x - x_ref)): how far the estimate is from the
+            posterior mean, in posterior standard deviations (multivariate; 0 = same).
+        max_sigma: the largest such distance.
+        cov_ratio: mean of tr(P_ref⁻¹ P) / 6 (1 = same size; > 1 wider than the
+            posterior, < 1 overconfident relative to it).
+        cov_ratio_linear, cov_ratio_angular: the same for the v and ω blocks alone
+            (tr(P_ref,vv⁻¹ P_vv) / 3, …).
+    """
+
+    mean_sigma: float
+    max_sigma: float
+    cov_ratio: float
+    cov_ratio_linear: float
+    cov_ratio_angular: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"mean_sigma": self.mean_sigma, "max_sigma": self.max_sigma,
+                "cov_ratio": self.cov_ratio, "cov_ratio_linear": self.cov_ratio_linear,
+                "cov_ratio_angular": self.cov_ratio_angular}
+
+
+def _trace_ratio(P: Array, P_ref: Array) -> float:
+    n = P.shape[-1]
+    X = np.linalg.solve(P_ref, P)
+    return float(np.mean(np.trace(X, axis1=-2, axis2=-1)) / n)
+
+
+def versus_reference(runs: Any, ref: Any, t_min: float = 0.0) -> ReferenceScore:
+    """Score ``runs`` (an EstimatorRuns) against the reference posterior ``ref`` (the
+    same truth runs and times) from ``t_min`` on (:class:`ReferenceScore`)."""
+    if runs.x.shape != ref.x.shape:
+        raise ValueError(f"runs ({runs.x.shape}) and reference ({ref.x.shape}) differ in shape")
+    keep = np.asarray(runs.times) >= float(t_min) - 1e-9
+    if not np.any(keep):
+        raise ValueError(f"t_min = {t_min} leaves no evaluation time")
+    x, P = runs.x[:, keep], runs.P[:, keep]
+    xr, Pr = ref.x[:, keep], ref.P[:, keep]
+    d = np.sqrt(nees(xr, Pr, x))
+    return ReferenceScore(
+        mean_sigma=float(np.mean(d)), max_sigma=float(np.max(d)),
+        cov_ratio=_trace_ratio(P, Pr),
+        cov_ratio_linear=_trace_ratio(P[..., :3, :3], Pr[..., :3, :3]),
+        cov_ratio_angular=_trace_ratio(P[..., 3:, 3:], Pr[..., 3:, 3:]))
 
 
 @dataclass(frozen=True)

@@ -37,31 +37,37 @@ from auv_gym.dynamics import STATE_DIM, STATE_NAMES, STATE_UNITS, Array
 from auv_gym.estimators.bench import (
     ESTIMATORS,
     BenchmarkResult,
-    make_estimator,
     predictor_check,
     prepare_truth,
+    reference_runs,
+    run_resolved,
 )
 from auv_gym.estimators.metrics import (
     EstimatorMetrics,
     PredictorCheck,
+    ReferenceScore,
     chi2_bounds,
     evaluate,
     nees,
+    versus_reference,
 )
-from auv_gym.estimators.runner import EstimatorRuns, run_estimator, run_open_loop
-from auv_gym.estimators.truth import Scenario, TruthSet, scenario
+from auv_gym.estimators.registry import resolve_all
+from auv_gym.estimators.runner import EstimatorRuns
+from auv_gym.estimators.truth import Scenario, TruthSet, default_t_min, scenario
 from auv_gym.sensors import SensorSuite
 
 #: Scenario names of the benchmark, in report order.
 BENCH_SCENARIOS = ("paper-low", "paper-high", "rough-sea", "thrust", "dvl-only", "gyro-only")
 #: Other accepted spellings.
 SCENARIO_ALIASES = {"force-proportional": "thrust"}
-#: Estimators run open-loop (once, readings scored against the one belief).
-OPEN_LOOP = ("predictor",)
+#: Estimators run open-loop (once, readings scored against the one belief): the registry's
+#: open-loop entries (a new predictor is one registry line with ``open_loop=True``).
+OPEN_LOOP = tuple(k for k, v in ESTIMATORS.items() if v.open_loop)
 #: The keys every row of :func:`rows` has (the issue's list first).
-ROW_KEYS = ("scenario", "estimator", "rmse", "rmse_total", "anees", "anees_bounds",
-            "frac_in_bounds", "anis", "us_per_predict", "us_per_update", "n_runs",
-            "anis_bounds", "anis_frac_in_bounds", "log_likelihood", "repairs", "failures")
+ROW_KEYS = ("scenario", "estimator", "rmse", "rmse_linear", "rmse_angular", "anees",
+            "anees_bounds", "frac_in_bounds", "anis", "us_per_predict", "us_per_update",
+            "n_runs", "t_min", "anis_bounds", "anis_frac_in_bounds", "log_likelihood",
+            "repairs", "failures", "vs_reference")
 #: Default times of the long-horizon closure check (the paper's tables 1-3).
 CLOSURE_TIMES = (25.0, 50.0, 75.0, 100.0)
 #: Scenarios with the paper's section-4 setting (additive noise, tau = 0) that the closure
@@ -161,55 +167,65 @@ def _example(runs: EstimatorRuns, truth: TruthSet, run: int) -> dict[str, Any]:
             "nis": {k: v[run] for k, v in runs.nis.items()}}
 
 
-def run_scenario(sc: Scenario, estimators: Sequence[str] = ESTIMATORS, n_runs: int = 10,
-                 seed: int | None = 0, options: Mapping[str, Mapping[str, Any]] | None = None,
+def run_scenario(sc: Scenario, estimators: Sequence[Any] = tuple(ESTIMATORS),
+                 n_runs: int = 10, seed: int | None = 0,
+                 options: Mapping[str, Mapping[str, Any]] | None = None,
                  check_times: npt.ArrayLike | None = None, mc_paths: int = 4000,
                  mc_dt: float = 0.01, truth: TruthSet | None = None,
-                 on_run: Callable[[], object] | None = None) -> ScenarioReport:
-    """Run the named estimators on the same ``n_runs`` truth runs of ``sc`` and keep what the
+                 on_run: Callable[[], object] | None = None, t_min: float | None = None,
+                 reference_particles: int = 0) -> ScenarioReport:
+    """Run the estimators on the same ``n_runs`` truth runs of ``sc`` and keep what the
     report needs.
 
     Args:
         sc: the scenario.
-        estimators: names from :data:`~auv_gym.estimators.bench.ESTIMATORS`.
+        estimators: names, plug-ins, instances or factories
+            (:func:`~auv_gym.estimators.registry.resolve`).
         n_runs: truth runs N (ignored when ``truth`` is given).
-        seed: truth seed (also the seed of the Monte Carlo check).
-        options: per estimator, constructor options.
+        seed: truth seed; the Monte Carlo check and stochastic estimators use their own
+            streams derived from it.
+        options: per estimator label, constructor options.
         check_times: times of the predictor-vs-Monte-Carlo check (None: no check).
         mc_paths, mc_dt: its sample paths and SDE step.
         truth: already drawn truth runs of ``sc``.
         on_run: called after every estimator run (a progress bar).
+        t_min: start of the scoring window (default: after the first full set of
+            readings, :func:`~auv_gym.estimators.truth.default_t_min`).
+        reference_particles: > 0: run the reference posterior (RBPF with this many
+            particles) and score every estimator against it.
 
     Returns:
         The :class:`ScenarioReport` (its ``result`` is what
         :func:`~auv_gym.estimators.bench.benchmark` returns for the same truth).
     """
-    if not estimators:
-        raise ValueError("estimators must name at least one estimator")
+    resolved = resolve_all(estimators)
     truth = prepare_truth(sc, estimators, n_runs, seed, truth)
+    if t_min is None:
+        t_min = default_t_min(sc.sensors)
     opts = options or {}
     metrics: dict[str, EstimatorMetrics] = {}
     rmse_t: dict[str, Array] = {}
     ex: dict[str, dict[str, Any]] = {}
+    all_runs: dict[str, EstimatorRuns] = {}
     t0 = time.perf_counter()
-    for name in estimators:
-        est = make_estimator(name, sc, **dict(opts.get(name, {})))
-        if name in OPEN_LOOP:
-            runs = run_open_loop(est, truth)
-            if on_run is not None:
-                on_run()
-        else:
-            runs = run_estimator(est, truth, on_run=on_run)
-        metrics[name] = evaluate(runs, truth)
-        rmse_t[name] = np.sqrt(np.mean((runs.x - truth.states) ** 2, axis=0))
-        ex[name] = _example(runs, truth, 0)
+    for res in resolved:
+        runs = run_resolved(res, sc, truth, dict(opts.get(res.name, {})), seed,
+                            on_run=on_run)
+        all_runs[res.name] = runs
+        metrics[res.name] = evaluate(runs, truth, t_min=t_min)
+        rmse_t[res.name] = np.sqrt(np.mean((runs.x - truth.states) ** 2, axis=0))
+        ex[res.name] = _example(runs, truth, 0)
+    ref: dict[str, ReferenceScore] = {}
+    if reference_particles > 0:
+        r = reference_runs(sc, truth, reference_particles, seed)
+        ref = {k: versus_reference(v, r, t_min=t_min) for k, v in all_runs.items()}
     wall = time.perf_counter() - t0
     check = None
     ct = np.zeros(0)
     if check_times is not None:
         ct = np.asarray(check_times, dtype=np.float64)
         check = predictor_check(sc, ct, n_paths=mc_paths, seed=seed, dt=mc_dt,
-                                backend="numba")
+                                backend="numba", purpose="predictor-check")
     example = ExampleRun(
         run=0, times=truth.times, truth=truth.states[0],
         x={k: v["x"] for k, v in ex.items()}, P={k: v["P"] for k, v in ex.items()},
@@ -217,7 +233,7 @@ def run_scenario(sc: Scenario, estimators: Sequence[str] = ESTIMATORS, n_runs: i
         sensor_times=dict(truth.sensor_times),
         sensor_dims={s.name: s.dim for s in sc.sensors.sensors})
     result = BenchmarkResult(scenario=sc, n_runs=truth.n_runs, seed=truth.seed,
-                             metrics=metrics)
+                             metrics=metrics, reference=ref, t_min=float(t_min))
     return ScenarioReport(result=result, times=truth.times, rmse_t=rmse_t, example=example,
                           check=check, check_times=ct, wall_s=wall)
 
@@ -233,7 +249,8 @@ def run_closure(sc: Scenario, times: npt.ArrayLike = CLOSURE_TIMES, n_paths: int
     if t.ndim != 1 or t.size == 0 or np.any(t <= 0) or not np.all(np.isfinite(t)):
         raise ValueError(f"times must be finite and > 0 (P0 = 0 at t = 0), got {times!r}")
     chk = predictor_check(sc, t, n_paths=n_paths, seed=seed, dt=dt,
-                          P0=np.zeros((STATE_DIM, STATE_DIM)), backend="numba")
+                          P0=np.zeros((STATE_DIM, STATE_DIM)), backend="numba",
+                          purpose="closure-check")
     return ClosureReport(scenario=sc, times=t, check=chk, dt=float(dt))
 
 
@@ -260,7 +277,8 @@ def row(report: ScenarioReport, name: str) -> dict[str, Any]:
         "scenario": report.scenario.name,
         "estimator": name,
         "rmse": {s: float(v) for s, v in zip(STATE_NAMES, m.rmse)},
-        "rmse_total": float(m.rmse_total),
+        "rmse_linear": float(m.rmse_linear),
+        "rmse_angular": float(m.rmse_angular),
         "anees": float(m.nees.mean),
         "anees_bounds": [lo, hi],
         "frac_in_bounds": float(m.nees.fraction_inside),
@@ -268,11 +286,14 @@ def row(report: ScenarioReport, name: str) -> dict[str, Any]:
         "us_per_predict": _us(m.predict_wall_median),
         "us_per_update": _us(m.update_wall_median),
         "n_runs": report.result.n_runs,
+        "t_min": report.result.t_min,
         "anis_bounds": {k: list(chi2_bounds(c.dim, max(c.n_runs, 1))) for k, c in m.nis.items()},
         "anis_frac_in_bounds": {k: _num(c.fraction_inside) for k, c in m.nis.items()},
         "log_likelihood": _num(m.log_likelihood),
         "repairs": int(m.repairs),
         "failures": int(m.failures),
+        "vs_reference": (report.result.reference[name].as_dict()
+                         if name in report.result.reference else None),
     }
 
 
@@ -335,9 +356,10 @@ def benchmark_table(reports: Sequence[ScenarioReport]) -> str:
                 sensors.append(s)
     head = (["scenario", "estimator"]
             + [f"RMSE {n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)]
-            + ["RMSE total", "ANEES", "95% bounds", "in bounds"]
+            + ["RMSE v [m/s]", "RMSE ω [rad/s]", "ANEES", "95% bounds", "in bounds"]
             + [f"ANIS {s} (in)" for s in sensors]
-            + ["log-lik", "µs/predict", "µs/update"])
+            + ["vs ref: mean σ", "vs ref: cov ratio", "log-lik", "µs/predict",
+               "µs/update"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for d in rows(reports):
         lo, hi = d["anees_bounds"]
@@ -349,9 +371,12 @@ def benchmark_table(reports: Sequence[ScenarioReport]) -> str:
                 anis.append("–")
         cells = ([d["scenario"], d["estimator"]]
                  + [f"{d['rmse'][n]:.2e}" for n in STATE_NAMES]
-                 + [f"{d['rmse_total']:.2e}", f"{d['anees']:.2f}", f"{lo:.2f}–{hi:.2f}",
+                 + [f"{d['rmse_linear']:.2e}", f"{d['rmse_angular']:.2e}",
+                    f"{d['anees']:.2f}", f"{lo:.2f}–{hi:.2f}",
                     f"{100 * d['frac_in_bounds']:.0f}%"]
                  + anis
+                 + ([f"{ref['mean_sigma']:.2f}", f"{ref['cov_ratio']:.2f}"]
+                    if (ref := d["vs_reference"]) else ["–", "–"])
                  + [_f(d["log_likelihood"], ".1f"), _f(d["us_per_predict"], ".0f"),
                     _f(d["us_per_update"], ".0f")])
         lines.append("| " + " | ".join(cells) + " |")
@@ -479,6 +504,7 @@ def plot_scenario(report: ScenarioReport, out_dir: str | Path) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(8, 4))
     first = next(iter(report.metrics.values())).nees
+    t = t[t >= report.result.t_min - 1e-9]  # the scored times
     ax.fill_between(t, first.lower, first.upper, color="0.85",
                     label=f"95% χ²(6N)/N band, N = {first.n_runs}")
     ax.axhline(STATE_DIM, color="0.5", lw=0.8, ls="--")
@@ -490,7 +516,8 @@ def plot_scenario(report: ScenarioReport, out_dir: str | Path) -> list[Path]:
     ax.set_ylabel("ANEES")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"{name}: ANEES over {report.result.n_runs} runs")
+    ax.set_title(f"{name}: ANEES over {report.result.n_runs} runs, "
+                 f"t ≥ {report.result.t_min:g} s")
     fig.tight_layout()
     p = out / f"{name}-anees.png"
     fig.savefig(p, dpi=110)

@@ -193,6 +193,36 @@ def index_of(times: Array, t: Array) -> npt.NDArray[np.int64]:
     return i
 
 
+def default_t_min(sensors: SensorSuite) -> float:
+    """Start of the default scoring window: the instant by which every enabled sensor has
+    delivered its first reading (the first full set of readings); 0 without sensors.
+
+    Before it the error is mostly the prior draw at t = 0 (the filters start from the
+    prior and nothing has been measured yet), which would dominate the RMSE and NEES.
+    """
+    return max((s.first_time() for s in sensors.sensors), default=0.0)
+
+
+def seed_stream(seed: int | None, purpose: str) -> np.random.SeedSequence:
+    """An independent seed stream of the benchmark for one ``purpose``.
+
+    :func:`simulate_truth` spawns children 0–3 of ``SeedSequence(seed)`` (x0, paths, DVL,
+    gyro). Every other random consumer (a Monte Carlo check, the closure check, a
+    stochastic estimator) gets ``SeedSequence(seed, spawn_key=(2**31 + crc32(purpose),))``:
+    a child key no truth stream uses, different for every purpose, so no check reuses the
+    truth runs' draws and no two checks share theirs.
+    """
+    import zlib
+
+    key = (2**31 + zlib.crc32(purpose.encode()),)
+    return np.random.SeedSequence(seed, spawn_key=key)
+
+
+def int_seed(seq: np.random.SeedSequence) -> int:
+    """A non-negative 63-bit integer seed drawn from a seed stream (for APIs taking ints)."""
+    return int(seq.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
 def simulate_truth(sc: Scenario, n_runs: int, seed: int | None = 0, dt: float = 0.01,
                    scheme: str = "sra", backend: str = "numpy",
                    extra_times: npt.ArrayLike | None = None) -> TruthSet:

@@ -1,0 +1,246 @@
+"""Particle filter on the 6-D state, and the weighting machinery the RBPF shares.
+
+:class:`ParticleFilter` carries N weighted particles, each a sample path of the SDE
+eq. 3 (propagated by :func:`auv_gym.integrators.propagate`, Rößler SRA1 at dt ≤ 0.01 s,
+the truth's own scheme), and weights them by each reading's exact likelihood
+(:meth:`auv_gym.sensors.Sensor.log_likelihood`, heavy-tailed when the sensor has outliers).
+Its belief (``x``, ``P``) is the weighted mean and covariance of the particles.
+
+A plain bootstrap filter collapses at the first precise reading: the prior N(m0, P0) is
+20 times wider than the gyro's σ in each of 3 axes, so about one particle in 10⁴ lands
+where the likelihood is. Here, whenever weighting by a reading would leave an effective
+sample size below ``ess_rescue · N``, the step is replaced by a **regularized, fully
+adapted step** (the auxiliary particle filter of Pitt & Shephard 1999 on the kernel-smoothed
+prior of Musso, Oudjane & Le Gland 2001):
+
+* the prior particles are smoothed into the Gaussian mixture Σ_j W_j N(c_j, B) with
+  Liu–West shrinkage, c_j = a x_j + (1 - a) x̄, B = h² Σ, a² = 1 - h², which keeps the
+  prior mean x̄ and covariance Σ exactly; h = (4 / (N (d + 2)))^{1/(d + 4)} (Silverman),
+  which goes to 0 as N grows, so the step is exact in the limit;
+* for the linear reading z = H x + v, each mixture component has a closed-form posterior:
+  parents are drawn with probability ∝ W_j p(z | c_j) (the predictive N(z; H c_j,
+  H B Hᵀ + R_c), per noise component c when the sensor has outliers) and each child is
+  drawn from its parent's Gaussian posterior; the children carry equal weights.
+
+Otherwise the reading reweights the particles, and when the effective sample size falls
+below ``ess_resample · N`` they are resampled (systematic) and jittered with the same
+Liu–West kernel at a small ``jitter`` (mean and covariance kept).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
+from auv_gym.estimators.base import Estimator
+from auv_gym.integrators import propagate
+from auv_gym.noise import NoiseModel
+from auv_gym.sensors import Sensor
+
+
+def normalized(logw: Array) -> Array:
+    """Weights from log-weights (normalized to sum 1)."""
+    w = np.exp(logw - np.max(logw))
+    return w / w.sum()
+
+
+def ess(w: Array) -> float:
+    """Effective sample size 1 / Σ w² of normalized weights."""
+    return float(1.0 / np.sum(w * w))
+
+
+def systematic_resample(w: Array, rng: np.random.Generator, n: int | None = None
+                        ) -> npt.NDArray[np.int64]:
+    """Indices of a systematic resample of normalized weights ``w`` (``n`` draws)."""
+    n = w.size if n is None else n
+    u = (rng.random() + np.arange(n)) / n
+    c = np.cumsum(w)
+    c[-1] = 1.0
+    return np.searchsorted(c, u).astype(np.int64)
+
+
+def weighted_moments(X: Array, w: Array) -> tuple[Array, Array]:
+    """Weighted mean and covariance of rows of ``X`` (weights normalized)."""
+    m = w @ X
+    d = X - m
+    return m, (d * w[:, None]).T @ d
+
+
+def silverman_h(n: int, d: int) -> float:
+    """Gaussian-kernel bandwidth factor (4 / (n (d + 2)))^{1/(d + 4)}."""
+    return float((4.0 / (n * (d + 2))) ** (1.0 / (d + 4)))
+
+
+def _chol_psd(S: Array) -> Array:
+    """A square root L (L Lᵀ = S) of a symmetric PSD matrix, batched (..., d, d)."""
+    S = 0.5 * (S + np.swapaxes(S, -1, -2))
+    lam, V = np.linalg.eigh(S)
+    return V * np.sqrt(np.clip(lam, 0.0, None))[..., None, :]
+
+
+def noise_components(sensor: Sensor) -> list[tuple[float, Array]]:
+    """(probability, covariance) of the sensor noise's Gaussian components."""
+    comps = [(1.0 - sensor.outlier_prob, sensor.R_inlier)]
+    if sensor.outlier_prob > 0:
+        comps.append((sensor.outlier_prob, sensor.R_inlier * sensor.outlier_scale**2))
+    return comps
+
+
+def gaussian_logpdf(y: Array, S: Array) -> Array:
+    """log N(y; 0, S), batched over leading axes of y (..., d) and S (..., d, d)."""
+    d = y.shape[-1]
+    L = np.linalg.cholesky(np.broadcast_to(S, (*y.shape, d)))
+    u = np.linalg.solve(L, y[..., None])[..., 0]
+    logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    return -0.5 * (np.sum(u * u, axis=-1) + logdet + d * math.log(2.0 * math.pi))
+
+
+def regularized_adapted_step(X: Array, w: Array, sensor: Sensor, z: Array,
+                             cols: list[int], rng: np.random.Generator
+                             ) -> tuple[npt.NDArray[np.int64], Array]:
+    """The rescue step (module docstring) on particles ``X`` (N, d) whose columns ``cols``
+    the sensor measures. Returns (parent index per child, children (N, d)); the children
+    carry equal weights."""
+    n, d = X.shape
+    h = silverman_h(n, d)
+    a = math.sqrt(1.0 - h * h)
+    m, Sig = weighted_moments(X, w)
+    cen = a * X + (1.0 - a) * m
+    B = h * h * Sig
+    B_hh = B[np.ix_(cols, cols)]
+    y = z - cen[:, cols]
+    comps = noise_components(sensor)
+    logp = np.stack([math.log(p) + gaussian_logpdf(y, B_hh + Rc) for p, Rc in comps])  # (C, N)
+    total = np.logaddexp.reduce(logp, axis=0) if len(comps) > 1 else logp[0]
+    parents = systematic_resample(normalized(np.log(np.maximum(w, 1e-300)) + total), rng)
+    comp = np.zeros(n, dtype=np.int64)
+    if len(comps) > 1:
+        pc = np.exp(logp[:, parents] - total[parents])  # (C, N)
+        comp = (rng.random(n)[None, :] > np.cumsum(pc, axis=0)).sum(axis=0)
+        comp = np.minimum(comp, len(comps) - 1)
+    out = np.empty_like(X)
+    for c, (_, Rc) in enumerate(comps):
+        sel = comp == c
+        if not np.any(sel):
+            continue
+        S = B_hh + Rc
+        K = np.linalg.solve(S, B[cols, :]).T  # (d, dim)
+        Bpost = B - K @ B[cols, :]
+        L = _chol_psd(Bpost)
+        par = parents[sel]
+        out[sel] = (cen[par] + y[par] @ K.T
+                    + rng.standard_normal((int(sel.sum()), d)) @ L.T)
+    return parents, out
+
+
+def liu_west_jitter(X: Array, w_before: Array, idx: npt.NDArray[np.int64], h: float,
+                    rng: np.random.Generator) -> Array:
+    """Resampled particles X[idx] moved by the Liu–West kernel of bandwidth factor ``h``
+    (shrink towards the prior mean by a = √(1 - h²), add N(0, h² Σ)): the mean and
+    covariance of the weighted cloud before resampling are kept."""
+    if h <= 0:
+        return X[idx].copy()
+    m, Sig = weighted_moments(X, w_before)
+    a = math.sqrt(1.0 - h * h)
+    L = _chol_psd(h * h * Sig)
+    return a * X[idx] + (1.0 - a) * m + rng.standard_normal((idx.size, X.shape[1])) @ L.T
+
+
+def predictive_innovation(Hx: Array, w: Array, z: Array, R: Array) -> tuple[Array, Array]:
+    """Moment-matched prior innovation of a reading: y = z - E[H x], S = Cov(H x) + R."""
+    m, C = weighted_moments(Hx, w)
+    return z - m, C + R
+
+
+class ParticleFilter(Estimator):
+    """Particle filter with SDE-propagated particles (module docstring).
+
+    Args:
+        params: the vehicle.
+        noise: the diffusion model.
+        tau: constant forces and moments, shape (6,).
+        n_particles: N, >= 10.
+        dt: largest SDE step, s.
+        scheme: "sra" (default) or "em".
+        ess_resample: resample when the effective sample size falls below this share.
+        ess_rescue: use the regularized fully-adapted step when plain weighting would
+            leave less than this share.
+        jitter: Liu–West bandwidth factor after a plain resample (0: none).
+        seed: the estimator's generator (runs continue the stream).
+        name: report label.
+    """
+
+    def __init__(self, params: VehicleParams, noise: NoiseModel, tau: npt.ArrayLike,
+                 n_particles: int = 2000, dt: float = 0.01, scheme: str = "sra",
+                 ess_resample: float = 0.5, ess_rescue: float = 0.1, jitter: float = 0.1,
+                 seed: int | None = 0, name: str = "pf") -> None:
+        super().__init__(params, noise, tau)
+        if isinstance(n_particles, bool) or not isinstance(n_particles, int | np.integer) \
+                or n_particles < 10:
+            raise ValueError(f"n_particles must be an integer >= 10, got {n_particles!r}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0, got {dt}")
+        if scheme not in ("sra", "em"):
+            raise ValueError(f"scheme must be 'sra' or 'em', got {scheme!r}")
+        for nm, v in (("ess_resample", ess_resample), ("ess_rescue", ess_rescue),
+                      ("jitter", jitter)):
+            if not (math.isfinite(v) and 0 <= v < 1):
+                raise ValueError(f"{nm} must be in [0, 1), got {v}")
+        self.n = int(n_particles)
+        self.sde_dt = float(dt)
+        self.scheme = scheme
+        self.ess_resample = float(ess_resample)
+        self.ess_rescue = float(ess_rescue)
+        self.jitter = float(jitter)
+        self.rng = np.random.default_rng(seed)
+        self.g = noise.diag(self.tau, params)
+        self.name = name
+        self.rescues = 0
+        self.x = np.zeros(STATE_DIM)
+        self.P = np.eye(STATE_DIM)
+
+    def _moments(self) -> None:
+        self.x, self.P = weighted_moments(self.X, normalized(self.logw))
+
+    def _draw(self, x0: Array, P0: Array) -> None:
+        L = _chol_psd(P0)
+        self.X = x0 + self.rng.standard_normal((self.n, STATE_DIM)) @ L.T
+        self.logw = np.zeros(self.n)
+
+    def _reset(self, x0: Array, P0: Array) -> None:
+        self._draw(x0, P0)
+        self.rescues = 0
+        self._moments()
+
+    def _predict(self, dt: float) -> None:
+        self.X = propagate(self.X, self.tau, self.g, dt, self.sde_dt, self.params, self.rng,
+                           scheme=self.scheme)
+        self._moments()
+
+    def _update(self, sensor: Sensor, z: Array) -> tuple[Array, Array]:
+        cols = list(sensor.indices)
+        w = normalized(self.logw)
+        y, S = predictive_innovation(self.X[:, cols], w, z, sensor.R)
+        ll = sensor.log_likelihood(z - self.X[:, cols])
+        new = self.logw + ll
+        wn = normalized(new)
+        if ess(wn) < self.ess_rescue * self.n:
+            _, self.X = regularized_adapted_step(self.X, w, sensor, z, cols, self.rng)
+            self.logw = np.zeros(self.n)
+            self.rescues += 1
+        elif ess(wn) < self.ess_resample * self.n:
+            idx = systematic_resample(wn, self.rng)
+            self.X = liu_west_jitter(self.X, wn, idx, self.jitter, self.rng)
+            self.logw = np.zeros(self.n)
+        else:
+            self.logw = new - np.max(new)
+        self._moments()
+        return y, S
+
+    def _set_belief(self, x: Array, P: Array, changed: bool) -> None:
+        super()._set_belief(x, P, changed)
+        if changed:  # repaired or rolled back: particles must match the belief again
+            self._draw(x, P)

@@ -1,0 +1,239 @@
+"""Rao-Blackwellised particle filter: particles on ω, one Kalman filter per particle for v.
+
+The structure of SPEC §8: the angular velocity is a closed 3-D SDE,
+``dω = c(ω) dt + g_ω dB_ω`` (free rigid body plus noise, eq. 1-3), and given the ω path
+the linear velocity is linear-Gaussian, ``dv = (F/m - ω × v) dt + g_v dB_v`` with B_v
+independent of B_ω. So the posterior is a mixture over ω paths of Gaussians in v: each
+particle carries an ω and the exact Kalman filter of v given its path (mean and 3×3
+covariance). Readings of ω (gyro) weight the particles by their likelihood; readings of v
+(DVL) update every particle's Kalman filter and weight it by the filter's marginal
+likelihood N(z; H m_v, H P_v Hᵀ + R). With outliers (a two-component noise), the
+component of each reading is sampled per particle from its posterior probability, so each
+particle's v stays Gaussian (the indicator joins the particle). The filter is exact as
+the particles grow, up to the time discretization: with enough particles it is the
+benchmark's reference posterior.
+
+Between readings, per substep h ≤ ``dt``: ω by the stochastic Heun scheme (strong order
+1 for additive noise), v's Kalman filter by the exact flow of the frozen-rate rotation at
+the midpoint ω̄: Φ = exp(-[ω̄]× h) (Rodrigues), m_v ← Φ m_v + Φ_{h/2} (F/m) h,
+P_v ← Φ P_v Φᵀ + Φ_{h/2} diag(g_v²) Φ_{h/2}ᵀ h.
+
+Weighting, resampling and the rescue step that keeps the first precise reading from
+collapsing the particles are those of :mod:`auv_gym.estimators.particle` (on ω; a rescued
+or jittered particle keeps its parent's Kalman filter for v). The belief (``x``, ``P``)
+is the mixture's mean and covariance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
+from auv_gym.estimators.base import Estimator
+from auv_gym.estimators.particle import (
+    _chol_psd,
+    ess,
+    gaussian_logpdf,
+    liu_west_jitter,
+    noise_components,
+    normalized,
+    predictive_innovation,
+    regularized_adapted_step,
+    systematic_resample,
+)
+from auv_gym.noise import NoiseModel
+from auv_gym.sensors import Sensor
+
+
+def rotation(a: Array) -> Array:
+    """exp([a]×) for rotation vectors a (..., 3) (Rodrigues), shape (..., 3, 3)."""
+    th2 = np.sum(a * a, axis=-1)
+    th = np.sqrt(th2)
+    small = th2 < 1e-12
+    safe = np.where(small, 1.0, th)
+    s = np.where(small, 1.0 - th2 / 6.0, np.sin(safe) / safe)
+    c = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(safe)) / np.where(small, 1.0, th2))
+    K = np.zeros((*a.shape[:-1], 3, 3))
+    K[..., 0, 1], K[..., 0, 2] = -a[..., 2], a[..., 1]
+    K[..., 1, 0], K[..., 1, 2] = a[..., 2], -a[..., 0]
+    K[..., 2, 0], K[..., 2, 1] = -a[..., 1], a[..., 0]
+    return np.eye(3) + s[..., None, None] * K + c[..., None, None] * (K @ K)
+
+
+class RaoBlackwellizedPF(Estimator):
+    """RBPF on the paper's model (module docstring).
+
+    Args:
+        params: the vehicle.
+        noise: the diffusion model (constant b under constant tau).
+        tau: constant forces and moments, shape (6,).
+        n_particles: N, >= 10.
+        dt: largest substep, s.
+        ess_resample, ess_rescue, jitter: as in
+            :class:`~auv_gym.estimators.particle.ParticleFilter`.
+        seed: the estimator's generator (runs continue the stream).
+        name: report label.
+    """
+
+    def __init__(self, params: VehicleParams, noise: NoiseModel, tau: npt.ArrayLike,
+                 n_particles: int = 1000, dt: float = 0.01, ess_resample: float = 0.5,
+                 ess_rescue: float = 0.1, jitter: float = 0.1, seed: int | None = 0,
+                 name: str = "rbpf") -> None:
+        super().__init__(params, noise, tau)
+        if isinstance(n_particles, bool) or not isinstance(n_particles, int | np.integer) \
+                or n_particles < 10:
+            raise ValueError(f"n_particles must be an integer >= 10, got {n_particles!r}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0, got {dt}")
+        for nm, v in (("ess_resample", ess_resample), ("ess_rescue", ess_rescue),
+                      ("jitter", jitter)):
+            if not (math.isfinite(v) and 0 <= v < 1):
+                raise ValueError(f"{nm} must be in [0, 1), got {v}")
+        self.n = int(n_particles)
+        self.sub_dt = float(dt)
+        self.ess_resample = float(ess_resample)
+        self.ess_rescue = float(ess_rescue)
+        self.jitter = float(jitter)
+        self.rng = np.random.default_rng(seed)
+        g = noise.diag(self.tau, params)
+        self.qv = np.square(g[:3])
+        self.gw = g[3:].copy()
+        p = params
+        self.fm = self.tau[:3] / p.mass
+        self.cw = self.tau[3:] / np.array([p.Ix, p.Iy, p.Iz])
+        self.k = np.array([(p.Iy - p.Iz) / p.Ix, (p.Iz - p.Ix) / p.Iy, (p.Ix - p.Iy) / p.Iz])
+        self.name = name
+        self.rescues = 0
+        self.x = np.zeros(STATE_DIM)
+        self.P = np.eye(STATE_DIM)
+
+    # -- model -------------------------------------------------------------------------
+    def _c(self, w: Array) -> Array:
+        """Rotational drift c(ω) of eq. 1 (SPEC §8), batched (N, 3)."""
+        out = np.empty_like(w)
+        out[:, 0] = self.cw[0] + self.k[0] * w[:, 1] * w[:, 2]
+        out[:, 1] = self.cw[1] + self.k[1] * w[:, 0] * w[:, 2]
+        out[:, 2] = self.cw[2] + self.k[2] * w[:, 0] * w[:, 1]
+        return out
+
+    # -- belief ------------------------------------------------------------------------
+    def _moments(self) -> None:
+        w = normalized(self.logw)
+        mw = w @ self.w
+        mv = w @ self.mv
+        dw = self.w - mw
+        dv = self.mv - mv
+        P = np.empty((STATE_DIM, STATE_DIM))
+        P[3:, 3:] = (dw * w[:, None]).T @ dw
+        P[:3, :3] = np.einsum("n,nij->ij", w, self.Pv) + (dv * w[:, None]).T @ dv
+        P[:3, 3:] = (dv * w[:, None]).T @ dw
+        P[3:, :3] = P[:3, 3:].T
+        self.x = np.concatenate([mv, mw])
+        self.P = 0.5 * (P + P.T)
+
+    def _draw(self, x0: Array, P0: Array) -> None:
+        """ω ~ N(m_ω, P_ωω); v | ω Gaussian (SPEC §8's initial fields)."""
+        Pww, Pvw, Pvv = P0[3:, 3:], P0[:3, 3:], P0[:3, :3]
+        self.w = x0[3:] + self.rng.standard_normal((self.n, 3)) @ _chol_psd(Pww).T
+        G = np.linalg.lstsq(Pww, Pvw.T, rcond=None)[0].T  # P_vω P_ωω⁻¹
+        self.mv = x0[:3] + (self.w - x0[3:]) @ G.T
+        Pc = Pvv - G @ Pvw.T
+        Pc = 0.5 * (Pc + Pc.T) + 1e-18 * np.eye(3)
+        self.Pv = np.broadcast_to(Pc, (self.n, 3, 3)).copy()
+        self.logw = np.zeros(self.n)
+
+    def _reset(self, x0: Array, P0: Array) -> None:
+        self._draw(x0, P0)
+        self.rescues = 0
+        self._moments()
+
+    def _predict(self, dt: float) -> None:
+        n = max(1, math.ceil(dt / self.sub_dt - 1e-12))
+        h = dt / n
+        Qh = np.diag(self.qv) * h
+        for _ in range(n):
+            dW = self.rng.standard_normal((self.n, 3)) * (self.gw * math.sqrt(h))
+            c0 = self._c(self.w)
+            wp = self.w + c0 * h + dW
+            w_new = self.w + 0.5 * (c0 + self._c(wp)) * h + dW
+            wm = 0.5 * (self.w + w_new)
+            Phi = rotation(-wm * h)
+            Phi2 = rotation(-wm * (0.5 * h))
+            self.mv = np.einsum("nij,nj->ni", Phi, self.mv) + (Phi2 @ self.fm) * h
+            self.Pv = Phi @ self.Pv @ np.swapaxes(Phi, 1, 2) \
+                + Phi2 @ Qh @ np.swapaxes(Phi2, 1, 2)
+            self.w = w_new
+        self._moments()
+
+    # -- updates -----------------------------------------------------------------------
+    def _resample_if_needed(self, wn: Array) -> None:
+        if ess(wn) < self.ess_resample * self.n:
+            idx = systematic_resample(wn, self.rng)
+            self.w = liu_west_jitter(self.w, wn, idx, self.jitter, self.rng)
+            self.mv, self.Pv = self.mv[idx], self.Pv[idx]
+            self.logw = np.zeros(self.n)
+        else:
+            self.logw = np.log(np.maximum(wn, 1e-300))
+
+    def _update(self, sensor: Sensor, z: Array) -> tuple[Array, Array]:
+        idx = list(sensor.indices)
+        if all(i >= 3 for i in idx):
+            return self._update_rate(sensor, z, [i - 3 for i in idx])
+        if all(i < 3 for i in idx):
+            return self._update_velocity(sensor, z, idx)
+        raise ValueError(f"rbpf: sensor {sensor.name!r} mixes linear and angular "
+                         "velocities; a reading must see only v or only ω")
+
+    def _update_rate(self, sensor: Sensor, z: Array, cols: list[int]) -> tuple[Array, Array]:
+        w = normalized(self.logw)
+        y, S = predictive_innovation(self.w[:, cols], w, z, sensor.R)
+        new = self.logw + sensor.log_likelihood(z - self.w[:, cols])
+        wn = normalized(new)
+        if ess(wn) < self.ess_rescue * self.n:
+            parents, self.w = regularized_adapted_step(self.w, w, sensor, z, cols, self.rng)
+            self.mv, self.Pv = self.mv[parents], self.Pv[parents]
+            self.logw = np.zeros(self.n)
+            self.rescues += 1
+        else:
+            self._resample_if_needed(wn)
+        self._moments()
+        return y, S
+
+    def _update_velocity(self, sensor: Sensor, z: Array, cols: list[int]
+                         ) -> tuple[Array, Array]:
+        w = normalized(self.logw)
+        hx = self.mv[:, cols]
+        Phh = self.Pv[:, cols][:, :, cols]
+        mz = w @ hx
+        dz = hx - mz
+        S_pred = np.einsum("n,nij->ij", w, Phh) + (dz * w[:, None]).T @ dz + sensor.R
+        y_pred = z - mz
+        yi = z - hx
+        comps = noise_components(sensor)
+        logp = np.stack([math.log(p) + gaussian_logpdf(yi, Phh + Rc) for p, Rc in comps])
+        total = np.logaddexp.reduce(logp, axis=0) if len(comps) > 1 else logp[0]
+        comp = np.zeros(self.n, dtype=np.int64)
+        if len(comps) > 1:
+            pc = np.exp(logp - total)
+            comp = np.minimum((self.rng.random(self.n)[None, :] > np.cumsum(pc, axis=0))
+                              .sum(axis=0), len(comps) - 1)
+        Rsel = np.stack([Rc for _, Rc in comps])[comp]  # (N, d, d)
+        S = Phh + Rsel
+        PHt = self.Pv[:, :, cols]  # (N, 3, d)
+        K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, 1, 2)), 1, 2)  # (N, 3, d)
+        self.mv = self.mv + np.einsum("nij,nj->ni", K, yi)
+        IKH = np.broadcast_to(np.eye(3), (self.n, 3, 3)).copy()
+        IKH[:, :, cols] -= K
+        self.Pv = IKH @ self.Pv @ np.swapaxes(IKH, 1, 2) + K @ Rsel @ np.swapaxes(K, 1, 2)
+        self.Pv = 0.5 * (self.Pv + np.swapaxes(self.Pv, 1, 2))
+        self._resample_if_needed(normalized(self.logw + total))
+        self._moments()
+        return y_pred, S_pred
+
+    def _set_belief(self, x: Array, P: Array, changed: bool) -> None:
+        super()._set_belief(x, P, changed)
+        if changed:  # repaired or rolled back: the particles must match the belief again
+            self._draw(x, P)
