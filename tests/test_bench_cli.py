@@ -254,7 +254,9 @@ def test_scenarios_and_aliases():
     assert bench_scenario("dvl-only").sensors.names == ("dvl",)
     assert bench_scenario("gyro-only").sensors.names == ("gyro",)
     assert bench_scenario("gyro-only").noise == bench_scenario("paper-high").noise
-    assert len(BENCH_SCENARIOS) == 6
+    assert list(BENCH_SCENARIOS)[:6] == ["paper-low", "paper-high", "rough-sea", "thrust",
+                                         "dvl-only", "gyro-only"]  # the easy ones kept
+    assert {"dvl-gaps", "tumble", "dvl-outliers"} <= set(BENCH_SCENARIOS)
     with pytest.raises(ValueError, match="unknown scenario"):
         bench_scenario("calm")
 

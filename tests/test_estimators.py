@@ -452,7 +452,7 @@ def test_benchmark_runs_every_estimator_on_the_same_truth():
     truth = simulate_truth(sc, 3, seed=6)
     res = benchmark(sc, n_runs=3, truth=truth, options={
         "enkf": {"n_members": 50}, "pf": {"n_particles": 200}, "rbpf": {"n_particles": 100}})
-    assert list(res.metrics) == list(ESTIMATORS)
+    assert list(res.metrics) == [k for k, v in ESTIMATORS.items() if v.in_all]
     assert res.t_min == pytest.approx(0.2)  # the first full set of readings (DVL at 5 Hz)
     d = res.as_dict()
     json.dumps(d, allow_nan=False)  # JSON-ready, no NaN
@@ -461,7 +461,7 @@ def test_benchmark_runs_every_estimator_on_the_same_truth():
     direct = evaluate(run_estimator(make_estimator("ekf2", sc), truth), truth, t_min=0.2)
     np.testing.assert_array_equal(res.metrics["ekf2"].rmse, direct.rmse)
     table = metrics_table(res).splitlines()
-    assert len(table) == 2 + len(ESTIMATORS) and table[2].startswith("| predictor |")
+    assert len(table) == 2 + len(res.metrics) and table[2].startswith("| predictor |")
     with pytest.raises(ValueError, match="unknown estimator"):
         benchmark(sc, estimators=["ekf3"], truth=truth)
 

@@ -69,8 +69,12 @@ def add_parser(subparsers: Any) -> None:
     e.add_argument("--seed", default="0", metavar="S",
                    help="seed of the truth runs and Monte Carlo checks, >= 0 (default 0)")
     e.add_argument("--scenario", action="append", default=None, metavar="NAME[,NAME..]",
-                   help="paper-low, paper-high, rough-sea, thrust (= force-proportional), "
-                        "dvl-only, gyro-only or all (default); repeatable")
+                   help=f"{', '.join(_scenario_help())}; all (default); repeatable")
+    e.add_argument("--scenario-file", action="append", default=None, metavar="FILE.yml",
+                   help="a custom scenario from a YAML file (keys: name, horizon, noise, "
+                        "tau, prior {mean, std}, sensors {dvl, gyro: off or {rate_hz, "
+                        "sigma, gaps, outlier_prob, outlier_scale}}); repeatable; without "
+                        "--scenario only the files' scenarios run")
     e.add_argument("--estimators", default="all", metavar="NAME,..",
                    help=f"{', '.join(_estimator_help())}; all (default: the built-ins); an "
                         "installed plug-in's name (entry-point group auv_gym.estimators) or "
@@ -122,6 +126,14 @@ def add_parser(subparsers: Any) -> None:
     e.set_defaults(run=run)
 
 
+def _scenario_help() -> list[str]:
+    from auv_gym.estimators.scenarios import BENCH_SCENARIOS, SCENARIO_ALIASES
+
+    alias = {v: k for k, v in SCENARIO_ALIASES.items()}
+    return [f"{k}{f' (= {alias[k]})' if k in alias else ''}: {v.help}"
+            for k, v in BENCH_SCENARIOS.items()]
+
+
 def _estimator_help() -> list[str]:
     from auv_gym.estimators.registry import ESTIMATORS
 
@@ -137,14 +149,14 @@ def _one_number(option: str, text: str) -> float:
 
 def _estimator_names(option: str, text: str) -> list[str]:
     """Registry names, 'all', installed plug-ins or module:Attr entries."""
-    from auv_gym.estimators.registry import ESTIMATORS, resolve
+    from auv_gym.estimators.registry import ESTIMATORS, default_names, resolve
 
     out: list[str] = []
     for part in str(text).split(","):
         name = part.strip()
         if not name:
             raise UsageError(f"{option}: empty entry in {text!r}")
-        new = list(ESTIMATORS) if name == "all" else [name]
+        new = default_names() if name == "all" else [name]
         for n in new:
             if n not in ESTIMATORS:
                 try:
@@ -200,6 +212,8 @@ def _command(args: argparse.Namespace) -> str:
             parts += [f"--{key.replace('_', '-')}", str(value)]
     for sc in args.scenario or []:
         parts += ["--scenario", sc]
+    for f in args.scenario_file or []:
+        parts += ["--scenario-file", f]
     if args.json:
         parts.append("--json")
     if args.out is not None:
@@ -239,7 +253,16 @@ def run(args: argparse.Namespace) -> int:
 
     n_runs = _int("--runs", args.runs, 2)
     seed = _int("--seed", args.seed, 0)
-    scen_names = _names("--scenario", args.scenario or ["all"], rp.BENCH_SCENARIOS,
+    from auv_gym.estimators.scenarios import ScenarioFileError, load_scenario_file
+
+    file_sc = []
+    for path in args.scenario_file or []:
+        try:
+            file_sc.append(load_scenario_file(path))
+        except ScenarioFileError as err:
+            raise UsageError(f"--scenario-file {path}: {err}") from None
+    default = [] if file_sc else ["all"]
+    scen_names = _names("--scenario", args.scenario or default, tuple(rp.BENCH_SCENARIOS),
                         rp.SCENARIO_ALIASES)
     est_names = _estimator_names("--estimators", args.estimators)
     t_end = None
@@ -285,8 +308,9 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--out: {err}") from None
 
     scenarios = []
-    for name in scen_names:
-        sc = rp.bench_scenario(name)
+    for sc in [rp.bench_scenario(name) for name in scen_names] + file_sc:
+        if sc.name in [s.name for s in scenarios]:
+            raise UsageError(f"--scenario-file: scenario name {sc.name!r} is used twice")
         scenarios.append(sc if t_end is None else sc.replace(t_end=t_end))
     for sc in scenarios:
         if t_min is not None and t_min >= sc.t_end:

@@ -28,7 +28,13 @@ from auv_gym.estimators.metrics import (
     predictor_vs_mc,
     versus_reference,
 )
-from auv_gym.estimators.registry import ESTIMATORS, Resolved, resolve, resolve_all
+from auv_gym.estimators.registry import (
+    ESTIMATORS,
+    Resolved,
+    default_names,
+    resolve,
+    resolve_all,
+)
 from auv_gym.estimators.runner import EstimatorRuns, run_estimator, run_open_loop
 from auv_gym.estimators.truth import (
     Scenario,
@@ -138,7 +144,7 @@ def prepare_truth(sc: Scenario, estimators: Sequence[Any], n_runs: int, seed: in
     return truth
 
 
-def benchmark(sc: Scenario, estimators: Sequence[Any] = tuple(ESTIMATORS), n_runs: int = 20,
+def benchmark(sc: Scenario, estimators: Sequence[Any] | None = None, n_runs: int = 20,
               seed: int | None = 0, options: dict[str, dict[str, Any]] | None = None,
               sensors: SensorSuite | None = None, truth: TruthSet | None = None,
               t_min: float | None = None, reference_particles: int = 0) -> BenchmarkResult:
@@ -148,7 +154,8 @@ def benchmark(sc: Scenario, estimators: Sequence[Any] = tuple(ESTIMATORS), n_run
         sc: the scenario.
         estimators: each a name of :data:`ESTIMATORS` (or an installed plug-in, or
             ``"module:Attr"``), an :class:`Estimator` instance, an Estimator subclass or a
-            factory ``f(scenario, **options) -> Estimator``.
+            factory ``f(scenario, **options) -> Estimator``; default the built-ins
+            (:func:`~auv_gym.estimators.registry.default_names`).
         n_runs: truth runs N (ignored if ``truth`` is given).
         seed: truth seed; stochastic estimators get their own streams derived from it.
         options: per estimator label, constructor options.
@@ -160,6 +167,8 @@ def benchmark(sc: Scenario, estimators: Sequence[Any] = tuple(ESTIMATORS), n_run
         reference_particles: if > 0, also run the reference posterior (the RBPF with
             this many particles) and score every estimator against it.
     """
+    if estimators is None:
+        estimators = default_names()
     resolved = resolve_all(estimators)
     truth = prepare_truth(sc, estimators, n_runs, seed, truth)
     if t_min is None:

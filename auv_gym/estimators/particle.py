@@ -33,10 +33,10 @@ import math
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
 from auv_gym.estimators.base import Estimator
-from auv_gym.integrators import propagate
 from auv_gym.noise import NoiseModel
 from auv_gym.sensors import Sensor
 
@@ -155,6 +155,45 @@ def predictive_innovation(Hx: Array, w: Array, z: Array, R: Array) -> tuple[Arra
     return z - m, C + R
 
 
+@njit(cache=True)
+def _drift_into(x: Array, a: Array, f: Array, c: Array) -> None:  # pragma: no cover
+    """a = a(x, tau) of eq. 1-2 for one state; f = tau·input_scale, c = inertia terms."""
+    a[0] = f[0] + x[1] * x[5] - x[2] * x[4]
+    a[1] = f[1] + x[2] * x[3] - x[0] * x[5]
+    a[2] = f[2] + x[0] * x[4] - x[1] * x[3]
+    a[3] = f[3] + c[0] * x[4] * x[5]
+    a[4] = f[4] + c[1] * x[3] * x[5]
+    a[5] = f[5] + c[2] * x[3] * x[4]
+
+
+@njit(cache=True)
+def sra1_substeps(X: Array, h: float, normals: Array, g: Array, f: Array,
+                  c: Array) -> None:  # pragma: no cover (numba)
+    """Rößler SRA1 steps of size ``h`` in place on particles X (N, 6), one step per leading
+    index of ``normals`` (S, N, 6, 2): the same scheme and increments as
+    :func:`auv_gym.integrators.sra1_step` (ΔW = √h ξ, I10 = ½ h^{3/2} (ξ + ζ/√3)),
+    compiled, so a long gap costs microseconds per particle."""
+    n_sub, n = normals.shape[0], normals.shape[1]
+    sq = math.sqrt(h)
+    i10 = 0.5 * h * sq
+    r3 = 1.0 / math.sqrt(3.0)
+    a1 = np.empty(6)
+    a2 = np.empty(6)
+    h2 = np.empty(6)
+    for s in range(n_sub):
+        for i in range(n):
+            x = X[i]
+            _drift_into(x, a1, f, c)
+            for j in range(6):
+                xi = normals[s, i, j, 0]
+                dI = i10 * (xi + normals[s, i, j, 1] * r3)
+                h2[j] = x[j] + 0.75 * h * a1[j] + 1.5 * g[j] * dI / h
+            _drift_into(h2, a2, f, c)
+            for j in range(6):
+                x[j] = x[j] + h * (a1[j] / 3.0 + 2.0 * a2[j] / 3.0) \
+                    + g[j] * sq * normals[s, i, j, 0]
+
+
 class ParticleFilter(Estimator):
     """Particle filter with SDE-propagated particles (module docstring).
 
@@ -163,8 +202,7 @@ class ParticleFilter(Estimator):
         noise: the diffusion model.
         tau: constant forces and moments, shape (6,).
         n_particles: N, >= 10.
-        dt: largest SDE step, s.
-        scheme: "sra" (default) or "em".
+        dt: largest SDE step, s (Rößler SRA1, the truth's scheme, compiled).
         ess_resample: resample when the effective sample size falls below this share.
         ess_rescue: use the regularized fully-adapted step when plain weighting would
             leave less than this share.
@@ -174,7 +212,7 @@ class ParticleFilter(Estimator):
     """
 
     def __init__(self, params: VehicleParams, noise: NoiseModel, tau: npt.ArrayLike,
-                 n_particles: int = 2000, dt: float = 0.01, scheme: str = "sra",
+                 n_particles: int = 2000, dt: float = 0.01,
                  ess_resample: float = 0.5, ess_rescue: float = 0.1, jitter: float = 0.1,
                  seed: int | None = 0, name: str = "pf") -> None:
         super().__init__(params, noise, tau)
@@ -183,20 +221,19 @@ class ParticleFilter(Estimator):
             raise ValueError(f"n_particles must be an integer >= 10, got {n_particles!r}")
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be finite and > 0, got {dt}")
-        if scheme not in ("sra", "em"):
-            raise ValueError(f"scheme must be 'sra' or 'em', got {scheme!r}")
         for nm, v in (("ess_resample", ess_resample), ("ess_rescue", ess_rescue),
                       ("jitter", jitter)):
             if not (math.isfinite(v) and 0 <= v < 1):
                 raise ValueError(f"{nm} must be in [0, 1), got {v}")
         self.n = int(n_particles)
         self.sde_dt = float(dt)
-        self.scheme = scheme
         self.ess_resample = float(ess_resample)
         self.ess_rescue = float(ess_rescue)
         self.jitter = float(jitter)
         self.rng = np.random.default_rng(seed)
         self.g = noise.diag(self.tau, params)
+        self._f = self.tau * params.input_scale
+        self._c = np.asarray(params.inertia_terms, dtype=np.float64)
         self.name = name
         self.rescues = 0
         self.x = np.zeros(STATE_DIM)
@@ -216,8 +253,10 @@ class ParticleFilter(Estimator):
         self._moments()
 
     def _predict(self, dt: float) -> None:
-        self.X = propagate(self.X, self.tau, self.g, dt, self.sde_dt, self.params, self.rng,
-                           scheme=self.scheme)
+        n = max(1, math.ceil(dt / self.sde_dt - 1e-12))
+        normals = self.rng.standard_normal((n, self.n, STATE_DIM, 2))
+        self.X = np.ascontiguousarray(self.X)
+        sra1_substeps(self.X, dt / n, normals, self.g, self._f, self._c)
         self._moments()
 
     def _update(self, sensor: Sensor, z: Array) -> tuple[Array, Array]:

@@ -30,6 +30,7 @@ import math
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
 from auv_gym.estimators.base import Estimator
@@ -61,6 +62,92 @@ def rotation(a: Array) -> Array:
     K[..., 1, 0], K[..., 1, 2] = a[..., 2], -a[..., 0]
     K[..., 2, 0], K[..., 2, 1] = -a[..., 1], a[..., 0]
     return np.eye(3) + s[..., None, None] * K + c[..., None, None] * (K @ K)
+
+
+@njit(cache=True)
+def _rot(ax: float, ay: float, az: float, R: Array) -> None:  # pragma: no cover (numba)
+    """R = exp([a]×) (Rodrigues) for one rotation vector, written into R (3, 3)."""
+    th2 = ax * ax + ay * ay + az * az
+    if th2 < 1e-12:
+        s = 1.0 - th2 / 6.0
+        c = 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        s = math.sin(th) / th
+        c = (1.0 - math.cos(th)) / th2
+    # K = [a]×, K² = a aᵀ - |a|² I
+    R[0, 0] = 1.0 + c * (ax * ax - th2)
+    R[1, 1] = 1.0 + c * (ay * ay - th2)
+    R[2, 2] = 1.0 + c * (az * az - th2)
+    R[0, 1] = -s * az + c * ax * ay
+    R[1, 0] = s * az + c * ax * ay
+    R[0, 2] = s * ay + c * ax * az
+    R[2, 0] = -s * ay + c * ax * az
+    R[1, 2] = -s * ax + c * ay * az
+    R[2, 1] = s * ax + c * ay * az
+
+
+@njit(cache=True)
+def _substeps(w: Array, mv: Array, Pv: Array, h: float, normals: Array, gw: Array,
+              qv: Array, fm: Array, cw: Array, k: Array) -> None:  # pragma: no cover (numba)
+    """The predict of :class:`RaoBlackwellizedPF` in place: ``normals`` (S, N, 3) standard
+    normals for S substeps of ``h`` (module docstring: stochastic Heun for ω, the
+    frozen-rate rotation at the midpoint for each particle's Kalman filter of v)."""
+    n_sub, n = normals.shape[0], normals.shape[1]
+    sq = math.sqrt(h)
+    Phi = np.empty((3, 3))
+    Phi2 = np.empty((3, 3))
+    T = np.empty((3, 3))
+    c0 = np.empty(3)
+    wp = np.empty(3)
+    wn = np.empty(3)
+    m_old = np.empty(3)
+    for s in range(n_sub):
+        for i in range(n):
+            dW0 = normals[s, i, 0] * gw[0] * sq
+            dW1 = normals[s, i, 1] * gw[1] * sq
+            dW2 = normals[s, i, 2] * gw[2] * sq
+            w0, w1, w2 = w[i, 0], w[i, 1], w[i, 2]
+            c0[0] = cw[0] + k[0] * w1 * w2
+            c0[1] = cw[1] + k[1] * w0 * w2
+            c0[2] = cw[2] + k[2] * w0 * w1
+            wp[0] = w0 + c0[0] * h + dW0
+            wp[1] = w1 + c0[1] * h + dW1
+            wp[2] = w2 + c0[2] * h + dW2
+            wn[0] = w0 + 0.5 * (c0[0] + cw[0] + k[0] * wp[1] * wp[2]) * h + dW0
+            wn[1] = w1 + 0.5 * (c0[1] + cw[1] + k[1] * wp[0] * wp[2]) * h + dW1
+            wn[2] = w2 + 0.5 * (c0[2] + cw[2] + k[2] * wp[0] * wp[1]) * h + dW2
+            mx = 0.5 * (w0 + wn[0])
+            my = 0.5 * (w1 + wn[1])
+            mz = 0.5 * (w2 + wn[2])
+            _rot(-mx * h, -my * h, -mz * h, Phi)
+            _rot(-0.5 * mx * h, -0.5 * my * h, -0.5 * mz * h, Phi2)
+            for a in range(3):
+                m_old[a] = mv[i, a]
+            for a in range(3):
+                acc = 0.0
+                f = 0.0
+                for b in range(3):
+                    acc += Phi[a, b] * m_old[b]
+                    f += Phi2[a, b] * fm[b]
+                mv[i, a] = acc + f * h
+            # T = Phi Pv
+            for a in range(3):
+                for b in range(3):
+                    acc = 0.0
+                    for c in range(3):
+                        acc += Phi[a, c] * Pv[i, c, b]
+                    T[a, b] = acc
+            for a in range(3):
+                for b in range(a, 3):
+                    acc = 0.0
+                    q = 0.0
+                    for c in range(3):
+                        acc += T[a, c] * Phi[b, c]
+                        q += Phi2[a, c] * qv[c] * Phi2[b, c]
+                    Pv[i, a, b] = acc + q * h
+                    Pv[i, b, a] = acc + q * h
+            w[i, 0], w[i, 1], w[i, 2] = wn[0], wn[1], wn[2]
 
 
 class RaoBlackwellizedPF(Estimator):
@@ -152,20 +239,12 @@ class RaoBlackwellizedPF(Estimator):
 
     def _predict(self, dt: float) -> None:
         n = max(1, math.ceil(dt / self.sub_dt - 1e-12))
-        h = dt / n
-        Qh = np.diag(self.qv) * h
-        for _ in range(n):
-            dW = self.rng.standard_normal((self.n, 3)) * (self.gw * math.sqrt(h))
-            c0 = self._c(self.w)
-            wp = self.w + c0 * h + dW
-            w_new = self.w + 0.5 * (c0 + self._c(wp)) * h + dW
-            wm = 0.5 * (self.w + w_new)
-            Phi = rotation(-wm * h)
-            Phi2 = rotation(-wm * (0.5 * h))
-            self.mv = np.einsum("nij,nj->ni", Phi, self.mv) + (Phi2 @ self.fm) * h
-            self.Pv = Phi @ self.Pv @ np.swapaxes(Phi, 1, 2) \
-                + Phi2 @ Qh @ np.swapaxes(Phi2, 1, 2)
-            self.w = w_new
+        normals = self.rng.standard_normal((n, self.n, 3))
+        self.w = np.ascontiguousarray(self.w)
+        self.mv = np.ascontiguousarray(self.mv)
+        self.Pv = np.ascontiguousarray(self.Pv)
+        _substeps(self.w, self.mv, self.Pv, dt / n, normals, self.gw, self.qv, self.fm,
+                  self.cw, self.k)
         self._moments()
 
     # -- updates -----------------------------------------------------------------------

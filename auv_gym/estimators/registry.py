@@ -48,12 +48,14 @@ class EstimatorSpec:
         help: one line for ``--help`` and the README.
         open_loop: its belief ignores the readings (run once per scenario).
         stochastic: it takes a ``seed`` option (given from its own seed stream).
+        in_all: part of ``all`` (False for estimators that need an optional extra).
     """
 
     factory: Factory
     help: str
     open_loop: bool = False
     stochastic: bool = False
+    in_all: bool = True
 
 
 def _args(sc: Scenario) -> tuple[Any, ...]:
@@ -98,6 +100,12 @@ def _rbpf(sc: Scenario, **kw: Any) -> Estimator:
     return RaoBlackwellizedPF(*_args(sc), **kw)
 
 
+def _stonesoup_ukf(sc: Scenario, **kw: Any) -> Estimator:
+    from auv_gym.estimators.stone_soup import StoneSoupFilter
+
+    return StoneSoupFilter(*_args(sc), **kw)
+
+
 #: name -> spec, in report order. CLI choices and help are generated from it.
 ESTIMATORS: dict[str, EstimatorSpec] = {
     "predictor": EstimatorSpec(_predictor, "Gaussian-closure moment predictor, eq. 5, no "
@@ -111,7 +119,14 @@ ESTIMATORS: dict[str, EstimatorSpec] = {
                         "regularized fully-adapted rescue step", stochastic=True),
     "rbpf": EstimatorSpec(_rbpf, "Rao-Blackwellised PF: particles on ω, one Kalman filter "
                           "per particle for v (SPEC §8 structure)", stochastic=True),
+    "stonesoup-ukf": EstimatorSpec(_stonesoup_ukf, "Stone Soup 1.9.1's UKF through the "
+                                   "adapter (optional extra stonesoup)", in_all=False),
 }
+
+
+def default_names() -> list[str]:
+    """The names ``all`` stands for: the built-ins that need no optional extra."""
+    return [k for k, v in ESTIMATORS.items() if v.in_all]
 
 
 def register(name: str, spec: EstimatorSpec) -> None:

@@ -11,12 +11,11 @@ recording). :func:`run_closure` compares the predictor with Monte Carlo over the
 horizon from a known initial state (the paper's section 4: x0 given, P0 = 0, tau = 0),
 where the Gaussian closure of eq. 5 departs at high noise.
 
-Scenarios (:data:`BENCH_SCENARIOS`, :func:`bench_scenario`): the library's ``paper-low``,
-``paper-high``, ``rough-sea`` (ten times ``paper-high``) and ``thrust`` (force-proportional
-noise under a constant force; alias ``force-proportional``), and the sensor subsets
-``dvl-only`` and ``gyro-only`` on the ``paper-high`` model. With the same seed the subsets
-have exactly the ``paper-high`` truth paths and readings (independent random streams per
-sensor), so their rows show what each sensor alone makes observable.
+Scenarios: :mod:`auv_gym.estimators.scenarios` (:data:`BENCH_SCENARIOS`,
+:func:`bench_scenario`, re-exported here): the easy ones, where methods agree, and the hard
+ones chosen to separate them. With the same seed the sensor subsets ``dvl-only`` and
+``gyro-only`` have exactly the ``paper-high`` truth paths and readings (independent random
+streams per sensor).
 
 Everything returned is plain data; :func:`results_document` is the JSON of the command.
 """
@@ -51,15 +50,16 @@ from auv_gym.estimators.metrics import (
     nees,
     versus_reference,
 )
-from auv_gym.estimators.registry import resolve_all
+from auv_gym.estimators.registry import default_names, resolve_all
 from auv_gym.estimators.runner import EstimatorRuns
-from auv_gym.estimators.truth import Scenario, TruthSet, default_t_min, scenario
-from auv_gym.sensors import SensorSuite
+from auv_gym.estimators.scenarios import (
+    BENCH_SCENARIOS,
+    HARD_SCENARIOS,
+    SCENARIO_ALIASES,
+    bench_scenario,
+)
+from auv_gym.estimators.truth import Scenario, TruthSet, default_t_min
 
-#: Scenario names of the benchmark, in report order.
-BENCH_SCENARIOS = ("paper-low", "paper-high", "rough-sea", "thrust", "dvl-only", "gyro-only")
-#: Other accepted spellings.
-SCENARIO_ALIASES = {"force-proportional": "thrust"}
 #: Estimators run open-loop (once, readings scored against the one belief): the registry's
 #: open-loop entries (a new predictor is one registry line with ``open_loop=True``).
 OPEN_LOOP = tuple(k for k, v in ESTIMATORS.items() if v.open_loop)
@@ -73,19 +73,6 @@ CLOSURE_TIMES = (25.0, 50.0, 75.0, 100.0)
 #: Scenarios with the paper's section-4 setting (additive noise, tau = 0) that the closure
 #: check is run for.
 CLOSURE_SCENARIOS = ("paper-low", "paper-high", "rough-sea")
-
-
-def bench_scenario(name: str) -> Scenario:
-    """The benchmark scenario ``name`` (one of :data:`BENCH_SCENARIOS` or an alias)."""
-    key = SCENARIO_ALIASES.get(name, name)
-    if key == "dvl-only":
-        return scenario("paper-high").replace(name="dvl-only", sensors=SensorSuite(gyro=None))
-    if key == "gyro-only":
-        return scenario("paper-high").replace(name="gyro-only", sensors=SensorSuite(dvl=None))
-    if key not in BENCH_SCENARIOS:
-        known = ", ".join((*BENCH_SCENARIOS, *SCENARIO_ALIASES))
-        raise ValueError(f"unknown scenario {name!r}; known: {known}")
-    return scenario(key)
 
 
 @dataclass(frozen=True)
@@ -167,7 +154,7 @@ def _example(runs: EstimatorRuns, truth: TruthSet, run: int) -> dict[str, Any]:
             "nis": {k: v[run] for k, v in runs.nis.items()}}
 
 
-def run_scenario(sc: Scenario, estimators: Sequence[Any] = tuple(ESTIMATORS),
+def run_scenario(sc: Scenario, estimators: Sequence[Any] | None = None,
                  n_runs: int = 10, seed: int | None = 0,
                  options: Mapping[str, Mapping[str, Any]] | None = None,
                  check_times: npt.ArrayLike | None = None, mc_paths: int = 4000,
@@ -198,6 +185,8 @@ def run_scenario(sc: Scenario, estimators: Sequence[Any] = tuple(ESTIMATORS),
         The :class:`ScenarioReport` (its ``result`` is what
         :func:`~auv_gym.estimators.bench.benchmark` returns for the same truth).
     """
+    if estimators is None:
+        estimators = default_names()
     resolved = resolve_all(estimators)
     truth = prepare_truth(sc, estimators, n_runs, seed, truth)
     if t_min is None:
@@ -573,3 +562,10 @@ def write_recording(report: ScenarioReport, path: str | Path) -> Path:
             rl.log_estimate(rec, name, ex.times, ex.x[name], ex.P[name], k=3.0,
                             nees=ex.nees[name], nees_bounds=nees_b, **kw)
     return Path(path)
+
+
+__all__ = ["BENCH_SCENARIOS", "CLOSURE_SCENARIOS", "CLOSURE_TIMES", "HARD_SCENARIOS",
+           "OPEN_LOOP", "ROW_KEYS", "SCENARIO_ALIASES", "ClosureReport", "ExampleRun",
+           "ScenarioReport", "bench_scenario", "benchmark_table", "check_table",
+           "markdown_report", "plot_scenario", "results_document", "row", "rows",
+           "run_closure", "run_scenario", "write_recording"]

@@ -56,6 +56,8 @@ class Scenario:
         P0_std: prior standard deviations (P0 = diag(P0_std²)), all > 0.
         t_end: horizon, s, > 0.
         sensors: the sensor suite (either sensor may be None: switched off).
+        eval_dt: if set, the beliefs are also scored on a grid of this step, s (so gaps
+            between readings are scored too); default: at the sensor instants only.
     """
 
     name: str
@@ -66,8 +68,14 @@ class Scenario:
     P0_std: tuple[float, ...] = DEFAULT_P0_STD
     t_end: float = 10.0
     sensors: SensorSuite = field(default_factory=SensorSuite)
+    eval_dt: float | None = None
 
     def __post_init__(self) -> None:
+        if self.eval_dt is not None:
+            e = float(self.eval_dt)
+            if not (math.isfinite(e) and e > 0):
+                raise ValueError(f"eval_dt must be finite and > 0, got {self.eval_dt}")
+            object.__setattr__(self, "eval_dt", e)
         object.__setattr__(self, "tau", _vec6("tau", self.tau))
         object.__setattr__(self, "x0_mean", _vec6("x0_mean", self.x0_mean))
         std = _vec6("P0_std", self.P0_std)
@@ -244,6 +252,10 @@ def simulate_truth(sc: Scenario, n_runs: int, seed: int | None = 0, dt: float = 
         raise ValueError(f"n_runs must be an integer >= 1, got {n_runs!r}")
     if not (math.isfinite(dt) and 0 < dt <= 0.01):
         raise ValueError(f"dt must be in (0, 0.01] s, got {dt}")
+    if sc.eval_dt is not None:
+        grid = np.arange(1, math.floor(sc.t_end / sc.eval_dt + 1e-9) + 1) * sc.eval_dt
+        extra_times = grid if extra_times is None else np.concatenate(
+            [grid, np.asarray(extra_times, dtype=np.float64).reshape(-1)])
     times = evaluation_times(sc.sensors, sc.t_end, extra_times)
     ss = np.random.SeedSequence(seed)
     s_x0, s_path, s_dvl, s_gyro = ss.spawn(4)
