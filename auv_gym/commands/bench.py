@@ -31,14 +31,13 @@ replay with ``auv-gym view FILE``). A progress bar goes to stderr when it is a t
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 import time
 from typing import Any
 
 from auv_gym.cli import UsageError, float_list, positive_int, print_json, times_list
-from auv_gym.outputs import OutputError, check_replaceable, staged_dir
+from auv_gym.outputs import OutputError, check_replaceable
 
 DEFAULT_RUNS = 10
 DEFAULT_MC_PATHS = 4000
@@ -375,13 +374,7 @@ def run(args: argparse.Namespace) -> int:
     md = rp.markdown_report(reports, closures, speed, settings)
     if out_dir is not None:
         try:
-            with staged_dir(out_dir, info={"command": settings["command"]}) as stage:
-                (stage / "table.md").write_text(md)
-                (stage / "results.json").write_text(json.dumps(doc, allow_nan=False,
-                                                               indent=1) + "\n")
-                for rep in reports:
-                    rp.plot_scenario(rep, stage)
-                    rp.write_recording(rep, stage / f"{rep.scenario.name}.rrd")
+            rp.write_report(out_dir, reports, closures, speed, settings)
         except OutputError as err:
             raise UsageError(f"--out: {err}") from None
         except OSError as err:

@@ -564,8 +564,36 @@ def write_recording(report: ScenarioReport, path: str | Path) -> Path:
     return Path(path)
 
 
+def write_report(out_dir: str | Path, reports: Sequence[ScenarioReport],
+                 closures: Sequence[ClosureReport] = (), speed: Mapping[str, Any] | None = None,
+                 settings: Mapping[str, Any] | None = None) -> Path:
+    """Write what ``auv-gym bench estimators --out DIR`` writes: ``table.md``,
+    ``results.json``, ``<scenario>-rmse.png``, ``<scenario>-anees.png`` and
+    ``<scenario>.rrd``, through :func:`auv_gym.outputs.staged_dir` (the folder is replaced
+    whole on success; a crash leaves the previous results untouched).
+
+    Raises:
+        auv_gym.outputs.OutputError: the folder may not be written (e.g. a non-empty folder
+            that auv_gym did not write).
+    """
+    import json
+
+    from auv_gym.outputs import staged_dir
+
+    st = dict(settings or {})
+    md = markdown_report(reports, closures, speed, st)
+    doc = results_document(reports, closures, speed, st)
+    with staged_dir(out_dir, info={"command": st.get("command")}) as stage:
+        (stage / "table.md").write_text(md)
+        (stage / "results.json").write_text(json.dumps(doc, allow_nan=False, indent=1) + "\n")
+        for rep in reports:
+            plot_scenario(rep, stage)
+            write_recording(rep, stage / f"{rep.scenario.name}.rrd")
+    return Path(out_dir)
+
+
 __all__ = ["BENCH_SCENARIOS", "CLOSURE_SCENARIOS", "CLOSURE_TIMES", "HARD_SCENARIOS",
            "OPEN_LOOP", "ROW_KEYS", "SCENARIO_ALIASES", "ClosureReport", "ExampleRun",
            "ScenarioReport", "bench_scenario", "benchmark_table", "check_table",
            "markdown_report", "plot_scenario", "results_document", "row", "rows",
-           "run_closure", "run_scenario", "write_recording"]
+           "run_closure", "run_scenario", "write_recording", "write_report"]
