@@ -129,9 +129,14 @@ class Sensor:
         out = []
         for w, Rc in comps:
             S = np.asarray(S_extra, dtype=np.float64) + Rc
-            L = np.linalg.cholesky(np.broadcast_to(S, (*y.shape, self.dim)))
-            u = np.linalg.solve(L, y[..., None])[..., 0]
-            logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+            if S.ndim == 2:  # one covariance for every innovation: factor it once
+                L = np.linalg.cholesky(S)
+                u = np.linalg.solve(L, y.reshape(-1, self.dim).T).T.reshape(y.shape)
+                logdet = 2.0 * float(np.sum(np.log(np.diag(L))))
+            else:
+                L = np.linalg.cholesky(np.broadcast_to(S, (*y.shape, self.dim)))
+                u = np.linalg.solve(L, y[..., None])[..., 0]
+                logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
             out.append(math.log(w) - 0.5 * (np.sum(u * u, axis=-1) + logdet
                                             + self.dim * math.log(2.0 * math.pi)))
         return np.logaddexp.reduce(np.stack(out), axis=0) if len(out) > 1 else out[0]

@@ -288,6 +288,19 @@ def test_bad_input_exits_2_naming_the_option(capsys, argv, option):
     assert err.count("\n") == 1 and option in err
 
 
+def test_help_lists_the_registries(capsys):
+    from auv_gym.estimators.registry import ESTIMATORS
+
+    with pytest.raises(SystemExit) as exc:
+        main(["bench", "estimators", "--help"])
+    out = capsys.readouterr().out
+    assert exc.value.code == 0
+    flat = " ".join(out.split())
+    for name in (*ESTIMATORS, *BENCH_SCENARIOS):
+        assert name in flat
+    assert "10% DVL outliers" in flat
+
+
 def test_unwritable_out_exits_2_before_any_work(capsys, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")

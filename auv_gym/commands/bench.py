@@ -1,31 +1,38 @@
 """``auv-gym bench estimators``: the estimation benchmark (SPEC §6).
 
     auv-gym bench estimators [--runs N] [--seed S] [--scenario NAME[,NAME..]]...
-                             [--estimators NAME,..] [--t-end T] [--mc-paths M] [--mc-dt DT]
+                             [--scenario-file FILE.yml]... [--estimators NAME|mod:Attr,..]
+                             [--t-end T] [--t-min T|auto] [--pf-particles P]
+                             [--rbpf-particles P] [--ref-particles P] [--enkf-members E]
+                             [--enkf-inflation F] [--mc-paths M] [--mc-dt DT]
                              [--closure-times T1,..|none] [--ukf-steps K] [--ukf-repeats R]
-                             [--enkf-members E] [--json] [--out DIR] [--progress]
+                             [--json] [--out DIR] [--progress]
 
 Per scenario, N truth runs of the SDE (eq. 3, SRA1 at dt = 0.01 s) with the sensors sampled
 from them, and every estimator on the same runs (:mod:`auv_gym.estimators.report`). Metrics
-per scenario and estimator: RMSE per state and in total, ANEES with its two-sided 95%
+per scenario and estimator, scored from ``--t-min`` (default: after the first full set of
+readings): RMSE per state, of v (m/s) and of ω (rad/s) apart, ANEES with its two-sided 95%
 χ²(6N)/N bounds and the share of time steps inside them, ANIS likewise per sensor, total
-log-likelihood, median wall time per predict and per update. The moment predictor against
-Monte Carlo from each scenario's prior, and over the paper's 100 s horizon from its known
-x0 (P0 = 0) where the Gaussian closure departs at high noise; the batched UKF predict
+log-likelihood, median wall time per predict and per update; with ``--ref-particles`` the
+distance of every estimator from the reference posterior (an RBPF). The moment predictor
+against Monte Carlo from each scenario's prior, and over the paper's 100 s horizon from its
+known x0 (P0 = 0) where the Gaussian closure departs at high noise; the batched UKF predict
 against filterpy's stock per-sigma-point loop, measured in the same run.
 
-Scenarios: ``paper-low``, ``paper-high`` (eq. 9, 10), ``rough-sea`` (10 × paper-high),
-``thrust`` (alias ``force-proportional``: force-proportional noise under a constant
-force), ``dvl-only`` and ``gyro-only`` (paper-high with one sensor, same truth paths),
-``all`` (default). ``--scenario`` may be repeated or comma-separated.
+Scenarios and estimators come from the registries
+:data:`auv_gym.estimators.scenarios.BENCH_SCENARIOS` and
+:data:`auv_gym.estimators.registry.ESTIMATORS` (``--help`` lists them); ``--scenario`` may
+be repeated or comma-separated; ``--estimators`` also takes installed plug-ins and
+``package.module:Attribute``.
 
 Output: a Markdown report on stdout, or with ``--json`` one JSON object
 ``{"rows": [...], "predictor_check": [...], "closure_check": [...], "ukf_speedup": {...},
 "settings": {...}}``; with ``--out DIR`` also ``DIR/table.md``, ``DIR/results.json``,
 ``DIR/<scenario>-rmse.png``, ``DIR/<scenario>-anees.png`` and ``DIR/<scenario>.rrd`` (one
 Rerun recording per scenario: run 0's truth, each estimate ± 3σ, NEES and NIS over time;
-replay with ``auv-gym view FILE``). A progress bar goes to stderr when it is a terminal
-(or with ``--progress``), never to stdout.
+replay with ``auv-gym view FILE``), written through a staging folder that replaces DIR whole
+on success. A progress bar goes to stderr when it is a terminal (or with ``--progress``),
+never to stdout.
 """
 
 from __future__ import annotations
@@ -50,19 +57,21 @@ def add_parser(subparsers: Any) -> None:
     sub = p.add_subparsers(dest="bench", required=True, parser_class=type(p), metavar="WHAT")
     e = sub.add_parser(
         "estimators",
-        help="predictor, EKF (2nd/1st order), UKF, EnKF on the same truth runs: RMSE, "
-             "ANEES/ANIS with χ² bounds, timing; predictor vs Monte Carlo; UKF speed-up",
+        help="predictor, EKF (2nd/1st order), UKF, EnKF, PF, RBPF and plug-ins on the same "
+             "truth runs: RMSE, ANEES/ANIS with χ² bounds, distance from the reference "
+             "posterior, timing; predictor vs Monte Carlo; UKF speed-up",
         description="Per scenario, N truth runs of the SDE (eq. 3) with the sensors sampled "
                     "from them, and every estimator on the same runs; the moment predictor "
                     "against Monte Carlo; the batched UKF predict against filterpy's stock "
                     "loop, measured in the same run. Prints a Markdown report (or --json).",
-        epilog="rows: scenario, estimator, rmse (per state), rmse_total, anees (time "
+        epilog="rows: scenario, estimator, rmse (per state), rmse_linear (m/s), "
+               "rmse_angular (rad/s), t_min, anees (time "
                "average of the run-averaged NEES), anees_bounds (two-sided 95% "
                "chi2.ppf([.025,.975], 6N)/N), frac_in_bounds (share of time steps inside), "
                "anis/anis_bounds/anis_frac_in_bounds (per sensor, dim 3), log_likelihood "
                "(total per run), us_per_predict/us_per_update (median µs), repairs, "
-               "failures. Defaults finish in about a minute; use --runs 100 for a "
-               "publication-sized run.")
+               "failures, vs_reference (mean_sigma, cov_ratio, ...; with --ref-particles). "
+               "Use --runs 100 for a publication-sized run.")
     e.add_argument("--runs", default=str(DEFAULT_RUNS), metavar="N",
                    help=f"truth runs per scenario, >= 2 (default {DEFAULT_RUNS})")
     e.add_argument("--seed", default="0", metavar="S",
@@ -129,14 +138,15 @@ def _scenario_help() -> list[str]:
     from auv_gym.estimators.scenarios import BENCH_SCENARIOS, SCENARIO_ALIASES
 
     alias = {v: k for k, v in SCENARIO_ALIASES.items()}
-    return [f"{k}{f' (= {alias[k]})' if k in alias else ''}: {v.help}"
+    # (argparse %-formats help texts: a literal % is written %%.)
+    return [f"{k}{f' (= {alias[k]})' if k in alias else ''}: {v.help}".replace("%", "%%")
             for k, v in BENCH_SCENARIOS.items()]
 
 
 def _estimator_help() -> list[str]:
     from auv_gym.estimators.registry import ESTIMATORS
 
-    return [f"{k} ({v.help})" for k, v in ESTIMATORS.items()]
+    return [f"{k} ({v.help})".replace("%", "%%") for k, v in ESTIMATORS.items()]
 
 
 def _one_number(option: str, text: str) -> float:

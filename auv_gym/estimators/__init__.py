@@ -3,9 +3,11 @@
 All estimators share one interface (:class:`Estimator`: ``reset``, ``predict_to``,
 ``update``, attributes ``x``, ``P``) and run on the same truth paths
 (:func:`simulate_truth`) through :func:`run_estimator`; :func:`evaluate` turns the runs
-into the metrics. :func:`make_estimator` builds any of them by name for a scenario;
-:func:`benchmark` does all of it for one scenario (what ``auv-gym bench estimators``
-calls), :func:`predictor_check` compares the predictor with Monte Carlo.
+into the metrics. :func:`make_estimator` builds any of them by name for a scenario (names
+come from the registry :data:`ESTIMATORS`, :mod:`auv_gym.estimators.registry`, which also
+resolves plug-ins); :func:`benchmark` does all of it for one scenario (what ``auv-gym bench
+estimators`` calls), :func:`predictor_check` compares the predictor with Monte Carlo.
+Scenarios, easy and hard, and scenario files: :mod:`auv_gym.estimators.scenarios`.
 :mod:`auv_gym.estimators.report` builds that command's report (rows, Markdown, plots,
 Rerun recordings) and :mod:`auv_gym.estimators.timing` its UKF speed ratio.
 
@@ -14,7 +16,9 @@ Rerun recordings) and :mod:`auv_gym.estimators.timing` its UKF speed ratio.
 ``ekf2``        continuous-discrete EKF, predict = eq. 5a/5b (second-order mean term)
 ``ekf1``        the same without the second-order mean term
 ``ukf``         filterpy UKF, batched sigma-point flow, Van Loan Q
-``enkf``        filterpy EnKF with members propagated as SDE sample paths (reference)
+``enkf``        filterpy EnKF with members propagated as SDE sample paths, inflation
+``pf``          particle filter, SDE-propagated particles, regularized rescue step
+``rbpf``        Rao-Blackwellised PF (particles on ω, Kalman filters for v): the reference
 ==============  ==========================================================================
 """
 
@@ -35,14 +39,18 @@ from auv_gym.estimators.metrics import (
     ConsistencyStats,
     EstimatorMetrics,
     PredictorCheck,
+    ReferenceScore,
     chi2_bounds,
     consistency,
     evaluate,
     nees,
     predictor_vs_mc,
     rmse,
+    versus_reference,
 )
+from auv_gym.estimators.particle import ParticleFilter
 from auv_gym.estimators.predictor import MomentPredictor
+from auv_gym.estimators.rbpf import RaoBlackwellizedPF
 from auv_gym.estimators.runner import (
     EstimatorRuns,
     FilterRun,
@@ -67,7 +75,10 @@ __all__ = [
     "FilterRun",
     "Innovation",
     "MomentPredictor",
+    "ParticleFilter",
     "PredictorCheck",
+    "RaoBlackwellizedPF",
+    "ReferenceScore",
     "SDEEnsembleKF",
     "Scenario",
     "TruthSet",
@@ -89,4 +100,5 @@ __all__ = [
     "scenario",
     "simulate_truth",
     "van_loan",
+    "versus_reference",
 ]

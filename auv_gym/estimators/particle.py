@@ -92,9 +92,15 @@ def noise_components(sensor: Sensor) -> list[tuple[float, Array]]:
 def gaussian_logpdf(y: Array, S: Array) -> Array:
     """log N(y; 0, S), batched over leading axes of y (..., d) and S (..., d, d)."""
     d = y.shape[-1]
-    L = np.linalg.cholesky(np.broadcast_to(S, (*y.shape, d)))
-    u = np.linalg.solve(L, y[..., None])[..., 0]
-    logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    S = np.asarray(S)
+    if S.ndim == 2:  # one covariance for all: factor it once
+        L = np.linalg.cholesky(S)
+        u = np.linalg.solve(L, y.reshape(-1, d).T).T.reshape(y.shape)
+        logdet = 2.0 * float(np.sum(np.log(np.diag(L))))
+    else:
+        L = np.linalg.cholesky(np.broadcast_to(S, (*y.shape, d)))
+        u = np.linalg.solve(L, y[..., None])[..., 0]
+        logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
     return -0.5 * (np.sum(u * u, axis=-1) + logdet + d * math.log(2.0 * math.pi))
 
 

@@ -414,19 +414,20 @@ def markdown_report(reports: Sequence[ScenarioReport], closures: Sequence[Closur
     t_end = sorted({r.scenario.t_end for r in reports})
     anis_b = ", ".join(f"χ²(3N)/N = {lo:.2f}–{hi:.2f} for N = {k}"
                        for k in n for lo, hi in [chi2_bounds(3, k)])
+    t_min = ", ".join(f"{r.scenario.name} {r.result.t_min:g} s" for r in reports)
     out.append(
         f"N = {', '.join(map(str, n))} truth runs per scenario (seed {settings.get('seed')}), "
         f"horizon {', '.join(f'{t:g}' for t in t_end)} s; truth paths by the SDE (eq. 3, "
-        "Rößler SRA1, dt = 0.01 s) from x0 ~ N(m0, P0) (m0 the paper's x0, P0 std 0.05 m/s, "
-        "0.02 rad/s), the filters start from N(m0, P0); DVL 5 Hz σ = 0.01 m/s, gyro 50 Hz "
-        "σ = 1e-3 rad/s, sampled from the paths; every estimator on the same runs. "
+        "Rößler SRA1, dt = 0.01 s) from x0 ~ N(m0, P0), the filters start from N(m0, P0); "
+        "sensors sampled from the paths; every estimator on the same runs. RMSE and NEES "
+        f"scored from t_min ({t_min}: after the first full set of readings unless set). "
+        "RMSE v / ω: sqrt(E|v - v̂|²) in m/s, sqrt(E|ω - ω̂|²) in rad/s. "
         "ANEES: time average of the NEES averaged over the N runs; 95% bounds "
-        "χ²(6N)/N two-sided; 'in bounds' = share of evaluation times whose ANEES lies inside; "
-        f"ANIS likewise per sensor ({anis_b}). log-lik: total log-likelihood of the readings "
-        "per run. µs: median wall time per predict / update step. Scenarios: paper-low / "
-        "paper-high = eq. 9 / 10, rough-sea = 10 × paper-high, thrust = force-proportional "
-        "noise (0.2/√Hz) under a constant force, dvl-only / gyro-only = paper-high with one "
-        "sensor (same truth paths).")
+        "χ²(6N)/N two-sided; 'in bounds' = share of scored times whose ANEES lies inside; "
+        f"ANIS likewise per sensor ({anis_b}). vs ref: distance of the mean from the "
+        "reference posterior's (an RBPF with many particles) in its σ, and tr(P_ref⁻¹ P)/6. "
+        "log-lik: total log-likelihood of the readings per run. µs: median wall time per "
+        "predict / update step.")
     out += ["", benchmark_table(reports), ""]
     entries = [(r.scenario.name, r.check_times, r.check) for r in reports if r.check is not None]
     if entries:
