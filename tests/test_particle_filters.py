@@ -200,3 +200,26 @@ def test_particle_filters_reject_bad_options():
             cls(sc.params, sc.noise, sc.tau_array, n_particles=3)
         with pytest.raises(ValueError, match="ess_rescue"):
             cls(sc.params, sc.noise, sc.tau_array, ess_rescue=1.5)
+
+
+def test_rts_smoothers_are_consistent_beat_their_filters_and_agree(easy_truth):
+    from auv_gym.estimators.bench import benchmark
+
+    truth = easy_truth.subset(8)
+    sc = truth.scenario
+    res = benchmark(sc, ["ekf2", "ekf2-rts", "ukf", "ukf-rts"], truth=truth)
+    lo, hi = chi2_bounds(6, truth.n_runs, 0.99)
+    for f in ("ekf2", "ukf"):
+        s = res.metrics[f"{f}-rts"]
+        assert lo < s.nees.mean < hi
+        # All of a run's readings: smaller errors than the filter's (v: the DVL every 0.2 s).
+        assert s.rmse_linear < 0.85 * res.metrics[f].rmse_linear
+        assert s.rmse_angular < res.metrics[f].rmse_angular
+    # Smoothing changes nothing at the last time (no later reading); the two smoothers
+    # are the same smoother where the model is nearly linear.
+    from auv_gym.estimators.smoother import rts_ekf, rts_ukf
+
+    runs = run_estimator(make_estimator("ukf", sc), truth.subset(2))
+    a, b = rts_ukf(runs, sc), rts_ekf(runs, sc)
+    np.testing.assert_array_equal(a.x[:, -1], runs.x[:, -1])
+    assert np.max(np.sqrt(nees(a.x, a.P, b.x))) < 0.05

@@ -82,6 +82,8 @@ def run_resolved(res: Resolved, sc: Scenario, truth: TruthSet, options: dict[str
             on_run()
     else:
         runs = run_estimator(est, truth, sensors=sensors, on_run=on_run)
+    if res.spec.smoother is not None:
+        runs = res.spec.smoother(runs, sc)
     if runs.name != res.name:
         runs = dataclasses.replace(runs, name=res.name)
     return runs

@@ -49,6 +49,8 @@ class EstimatorSpec:
         open_loop: its belief ignores the readings (run once per scenario).
         stochastic: it takes a ``seed`` option (given from its own seed stream).
         in_all: part of ``all`` (False for estimators that need an optional extra).
+        smoother: if set, the row is this post-processing of the factory's filter track
+            (``smoother(runs, scenario) -> runs``: an RTS smoother, scored the same way).
     """
 
     factory: Factory
@@ -56,6 +58,7 @@ class EstimatorSpec:
     open_loop: bool = False
     stochastic: bool = False
     in_all: bool = True
+    smoother: Callable[..., Any] | None = None
 
 
 def _args(sc: Scenario) -> tuple[Any, ...]:
@@ -100,6 +103,14 @@ def _rbpf(sc: Scenario, **kw: Any) -> Estimator:
     return RaoBlackwellizedPF(*_args(sc), **kw)
 
 
+def _rts(kind: str) -> Callable[..., Any]:
+    def smooth(runs: Any, sc: Scenario) -> Any:
+        from auv_gym.estimators import smoother
+
+        return smoother.rts_ekf(runs, sc) if kind == "ekf" else smoother.rts_ukf(runs, sc)
+    return smooth
+
+
 def _stonesoup_ukf(sc: Scenario, **kw: Any) -> Estimator:
     from auv_gym.estimators.stone_soup import StoneSoupFilter
 
@@ -119,6 +130,10 @@ ESTIMATORS: dict[str, EstimatorSpec] = {
                         "regularized fully-adapted rescue step", stochastic=True),
     "rbpf": EstimatorSpec(_rbpf, "Rao-Blackwellised PF: particles on ω, one Kalman filter "
                           "per particle for v (SPEC §8 structure)", stochastic=True),
+    "ekf2-rts": EstimatorSpec(_ekf(True), "extended RTS smoother over the ekf2 track (uses "
+                              "all of a run's readings)", smoother=_rts("ekf")),
+    "ukf-rts": EstimatorSpec(_ukf, "unscented RTS smoother over the ukf track (uses all of "
+                             "a run's readings)", smoother=_rts("ukf")),
     "stonesoup-ukf": EstimatorSpec(_stonesoup_ukf, "Stone Soup 1.9.1's UKF through the "
                                    "adapter (optional extra stonesoup)", in_all=False),
 }
