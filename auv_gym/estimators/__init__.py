@@ -19,6 +19,7 @@ Rerun recordings) and :mod:`auv_gym.estimators.timing` its UKF speed ratio.
 ``enkf``        filterpy EnKF with members propagated as SDE sample paths, inflation
 ``pf``          particle filter, SDE-propagated particles, regularized rescue step
 ``rbpf``        Rao-Blackwellised PF (particles on ω, Kalman filters for v): the reference
+                (where its own NEES is consistent; see :mod:`auv_gym.estimators.rbpf`)
 ==============  ==========================================================================
 """
 

@@ -22,6 +22,13 @@ Weighting, resampling and the rescue step that keeps the first precise reading f
 collapsing the particles are those of :mod:`auv_gym.estimators.particle` (on ω; a rescued
 or jittered particle keeps its parent's Kalman filter for v). The belief (``x``, ``P``)
 is the mixture's mean and covariance.
+
+Known limitation (measured, README): the rescue step covers ω readings only. Without a
+gyro, when the particles' v predictions spread far beyond each particle's own Kalman
+covariance (a wide ω prior, or a long DVL gap), a DVL reading degenerates the weights and
+the filter becomes overconfident (``tumble``, ``dvl-gaps``); it is a valid reference
+posterior only where its own NEES is consistent (the gyro scenarios). The fix is a rescue
+on the joint (v, ω) kernel for v readings.
 """
 
 from __future__ import annotations
