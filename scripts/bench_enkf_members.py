@@ -3,8 +3,8 @@
 Runs the EnKF with several ensemble sizes and inflation factors on the same truth runs of a
 scenario (paired: every configuration sees the same runs and readings) and prints ANEES
 with its 95% χ² bounds, the share of times inside them, and the ANEES difference from the
-largest ensemble with its paired standard error (over runs). Prints the load average, since
-the timings beside it are contended on a shared machine.
+largest ensemble with the least inflation, with its paired standard error (over runs).
+Prints the load average, since the timings beside it are contended on a shared machine.
 
     .venv/bin/python scripts/bench_enkf_members.py --scenario paper-high --runs 20 \\
         --t-end 4 --members 50,200,1000 --inflation 1.0,1.02
@@ -53,7 +53,8 @@ def main() -> None:
             per_run[m, f] = nees(runs.x[:, keep], runs.P[:, keep],
                                  truth.states[:, keep]).mean(axis=1)
             rows.append((m, f, met, time.perf_counter() - t0))
-    ref = per_run[max(per_run)]
+    # Reference: the largest ensemble with the least inflation.
+    ref = per_run[max(per_run, key=lambda k: (k[0], -k[1]))]
     print("| members | inflation | ANEES | in bounds | Δ vs largest (paired SE) | "
           "RMSE v | s |")
     print("|---:|---:|---:|---:|---:|---:|---:|")
