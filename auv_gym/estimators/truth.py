@@ -56,6 +56,8 @@ class Scenario:
         P0_std: prior standard deviations (P0 = diag(P0_std²)), all > 0.
         t_end: horizon, s, > 0.
         sensors: the sensor suite (either sensor may be None: switched off).
+        eval_dt: if set, the beliefs are also scored on a grid of this step, s (so gaps
+            between readings are scored too); default: at the sensor instants only.
     """
 
     name: str
@@ -66,8 +68,14 @@ class Scenario:
     P0_std: tuple[float, ...] = DEFAULT_P0_STD
     t_end: float = 10.0
     sensors: SensorSuite = field(default_factory=SensorSuite)
+    eval_dt: float | None = None
 
     def __post_init__(self) -> None:
+        if self.eval_dt is not None:
+            e = float(self.eval_dt)
+            if not (math.isfinite(e) and e > 0):
+                raise ValueError(f"eval_dt must be finite and > 0, got {self.eval_dt}")
+            object.__setattr__(self, "eval_dt", e)
         object.__setattr__(self, "tau", _vec6("tau", self.tau))
         object.__setattr__(self, "x0_mean", _vec6("x0_mean", self.x0_mean))
         std = _vec6("P0_std", self.P0_std)
@@ -193,6 +201,36 @@ def index_of(times: Array, t: Array) -> npt.NDArray[np.int64]:
     return i
 
 
+def default_t_min(sensors: SensorSuite) -> float:
+    """Start of the default scoring window: the instant by which every enabled sensor has
+    delivered its first reading (the first full set of readings); 0 without sensors.
+
+    Before it the error is mostly the prior draw at t = 0 (the filters start from the
+    prior and nothing has been measured yet), which would dominate the RMSE and NEES.
+    """
+    return max((s.first_time() for s in sensors.sensors), default=0.0)
+
+
+def seed_stream(seed: int | None, purpose: str) -> np.random.SeedSequence:
+    """An independent seed stream of the benchmark for one ``purpose``.
+
+    :func:`simulate_truth` spawns children 0–3 of ``SeedSequence(seed)`` (x0, paths, DVL,
+    gyro). Every other random consumer (a Monte Carlo check, the closure check, a
+    stochastic estimator) gets ``SeedSequence(seed, spawn_key=(2**31 + crc32(purpose),))``:
+    a child key no truth stream uses, different for every purpose, so no check reuses the
+    truth runs' draws and no two checks share theirs.
+    """
+    import zlib
+
+    key = (2**31 + zlib.crc32(purpose.encode()),)
+    return np.random.SeedSequence(seed, spawn_key=key)
+
+
+def int_seed(seq: np.random.SeedSequence) -> int:
+    """A non-negative 63-bit integer seed drawn from a seed stream (for APIs taking ints)."""
+    return int(seq.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
 def simulate_truth(sc: Scenario, n_runs: int, seed: int | None = 0, dt: float = 0.01,
                    scheme: str = "sra", backend: str = "numpy",
                    extra_times: npt.ArrayLike | None = None) -> TruthSet:
@@ -214,6 +252,10 @@ def simulate_truth(sc: Scenario, n_runs: int, seed: int | None = 0, dt: float = 
         raise ValueError(f"n_runs must be an integer >= 1, got {n_runs!r}")
     if not (math.isfinite(dt) and 0 < dt <= 0.01):
         raise ValueError(f"dt must be in (0, 0.01] s, got {dt}")
+    if sc.eval_dt is not None:
+        grid = np.arange(1, math.floor(sc.t_end / sc.eval_dt + 1e-9) + 1) * sc.eval_dt
+        extra_times = grid if extra_times is None else np.concatenate(
+            [grid, np.asarray(extra_times, dtype=np.float64).reshape(-1)])
     times = evaluation_times(sc.sensors, sc.t_end, extra_times)
     ss = np.random.SeedSequence(seed)
     s_x0, s_path, s_dvl, s_gyro = ss.spawn(4)
