@@ -88,6 +88,7 @@ def staged_dir(final: str | os.PathLike[str], *,
     try:
         parent.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".partial", dir=parent))
+        stage.chmod(0o777 & ~_umask())  # mkdtemp makes 0700; a results folder is ordinary
     except OSError as err:
         raise OutputError(f"cannot create a folder beside {str(final)!r}: "
                           f"{err.strerror or err}") from None
@@ -101,6 +102,12 @@ def staged_dir(final: str | os.PathLike[str], *,
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def _switch_in(stage: Path, final: Path) -> None:
@@ -139,6 +146,7 @@ def atomic_write(path: str | os.PathLike[str], data: str | bytes) -> Path:
             fh.write(raw)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; keep ordinary permissions
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):

@@ -82,3 +82,16 @@ def test_temporary_paths_are_unique(tmp_path):
     assert len(names) == 50
     assert all(n.parent == tmp_path and n.name.endswith(".partial") for n in names)
     assert not any(n.exists() for n in names)
+
+
+def test_outputs_get_ordinary_permissions(tmp_path):
+    old = os.umask(0o022)
+    try:
+        with staged_dir(tmp_path / "res") as st:
+            (st / "a.txt").write_text("x")
+        atomic_write(tmp_path / "f.txt", "y")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "res").stat().st_mode & 0o777 == 0o755
+    assert (tmp_path / "res" / MANIFEST).stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "f.txt").stat().st_mode & 0o777 == 0o644
