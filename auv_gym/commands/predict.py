@@ -1,10 +1,16 @@
-"""``auv-gym predict``: the Gaussian-closure moment predictor (eq. 5–8, SPEC §2, §5).
+"""``auv-gym predict``: mean and covariance by the Gaussian-closure moment predictor
+(eq. 5–8, SPEC §2, §5; ``--method closure``, the default) or exactly from the
+Fokker–Planck equation (SPEC §8, :mod:`auv_gym.fokker_planck`; ``--method fokker-planck``).
+Both print the same ``--json`` keys (SPEC §5).
 
 ``--rerun FILE.rrd`` also writes a Rerun recording (blueprint "simulation"; the printed
 output is unchanged): the predictor's mean ± 3σ (``predict/<v|omega>/<s>/{mean,lower,
 upper}``) and the noise-free trajectory (``state/…``), on ``--times`` plus about 1000
 evenly spaced times up to the last one (:func:`auv_gym.commands._rerun.display_grid`);
-``sim_time`` in seconds, ``step`` the index of the point on that grid.
+``sim_time`` in seconds, ``step`` the index of the point on that grid. With
+``--method fokker-planck`` the recording is :func:`auv_gym.rerun_fp.write_recording`'s:
+the exact bands beside the predictor's, and the ω-density and E[v|ω] as coloured 3-D
+point clouds over time.
 """
 
 from __future__ import annotations
@@ -13,6 +19,13 @@ import argparse
 import sys
 from pathlib import Path
 from typing import Any
+
+#: --method choices: name -> what it computes (the help text is generated from this).
+METHODS: dict[str, str] = {
+    "closure": "the paper's moment equations, eq. 5a/5b (Gaussian closure)",
+    "fokker-planck": "exact moments from the Fokker-Planck equation (SPEC §8, no closure; "
+                     "seconds to a minute)",
+}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -30,6 +43,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         epilog="example: auv-gym predict --gamma paper-high --times 0,25,50,75,100 --json",
     )
     add_model_options(p)
+    p.add_argument("--method", default="closure", choices=tuple(METHODS),
+                   help="; ".join(f"{k}: {v}" for k, v in METHODS.items())
+                   + " (default closure)")
     p.add_argument("--times", required=True, metavar="T1,T2,..",
                    help="output times in s (>= 0, non-decreasing)")
     p.add_argument("--json", action="store_true",
@@ -49,10 +65,25 @@ def run(args: argparse.Namespace) -> int:
     rerun = rerun_path("--rerun", args.rerun)
     model = model_from_args(args)
     times = times_list("--times", args.times)
+    method = getattr(args, "method", "closure")
     try:
-        sol = predict(model["params"], model["noise"], model["x0"], model["tau"], times)
+        if method == "fokker-planck":
+            from auv_gym import fokker_planck
+
+            try:
+                sol = fokker_planck.predict(model["params"], model["noise"], model["x0"],
+                                            model["tau"], times, grid_points=0)
+            except ValueError as e:  # e.g. a degenerate ω-density: name the options
+                from auv_gym.cli import UsageError
+
+                raise UsageError(f"--gamma/--method: {e}") from None
+        else:
+            sol = predict(model["params"], model["noise"], model["x0"], model["tau"], times)
         if rerun is not None:
-            write_recording(rerun, model, times)
+            if method == "fokker-planck":
+                write_fp_recording(rerun, model, times)
+            else:
+                write_recording(rerun, model, times)
     except RuntimeError as e:  # solver failure or loss of PSD: say so in one line
         print(f"error: predict: {e}", file=sys.stderr)
         return 1
@@ -61,8 +92,10 @@ def run(args: argparse.Namespace) -> int:
                     "cov": sol.cov.tolist()})
     else:
         gamma = ",".join(f"{g:g}" for g in model["noise"].gamma)
-        print(moments_table(sol.times, sol.mean, sol.cov,
-                            f"Moment predictor (eq. 5a/5b, Gaussian closure), gamma = {gamma}"))
+        title = (f"Exact moments (Fokker-Planck, SPEC §8), gamma = {gamma}"
+                 if method == "fokker-planck" else
+                 f"Moment predictor (eq. 5a/5b, Gaussian closure), gamma = {gamma}")
+        print(moments_table(sol.times, sol.mean, sol.cov, title))
     return 0
 
 
@@ -92,3 +125,16 @@ def write_recording(path: Path, model: dict[str, Any], times: list[float]) -> Pa
     except OSError as e:
         raise write_failed("--rerun", path, e) from None
     return path
+
+
+def write_fp_recording(path: Path, model: dict[str, Any], times: list[float]) -> Path:
+    """The ``--rerun`` recording of ``--method fokker-planck`` (see the module docstring)."""
+    from auv_gym import rerun_fp
+    from auv_gym.commands._rerun import DISPLAY_POINTS, display_grid, write_failed
+
+    t_end = max(times)
+    grid = display_grid(times, t_end / DISPLAY_POINTS if t_end > 0 else 1.0, max_points=200)
+    try:
+        return rerun_fp.write_recording(path, model, times, grid)
+    except OSError as e:
+        raise write_failed("--rerun", path, e) from None
