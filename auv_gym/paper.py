@@ -65,6 +65,8 @@ class NoiseSetResult:
     grid_mc_cov: Array  # (F, 6, 6), unbiased
     n_paths: int
     sample_path: Array  # (F, 6) one path for figures 3–8
+    exact_cov: Array | None = None  # (5, 6, 6) Fokker–Planck (SPEC §8) at PAPER_TIMES
+    exact_cov_error: Array | None = None  # (5, 6, 6) its error estimate
 
     @property
     def table_index(self) -> npt.NDArray[np.intp]:
@@ -117,6 +119,7 @@ def reproduce(
     t_end: float = 100.0,
     figure_dt: float = 0.1,
     progress: bool = False,
+    exact: bool = True,
 ) -> PaperReproduction:
     """Compute tables 1–3 (predictor and Monte Carlo) and the trajectories of figures 3–8.
 
@@ -131,6 +134,9 @@ def reproduce(
         t_end: horizon of the figures (the tables need 100 s).
         figure_dt: spacing of the figure grid in s.
         progress: show progress bars on stderr.
+        exact: also solve the Fokker–Planck equation (SPEC §8, :mod:`auv_gym.fokker_planck`)
+            at the tables' times: the column "exact (Fokker–Planck)" and the closure's
+            error against it.
     """
     from auv_gym.integrators import sample_paths, simulate
     from auv_gym.moments import predict
@@ -151,8 +157,14 @@ def reproduce(
                       seed=seed + 2 * k, progress=progress)
         path = sample_paths(params, noise, x0, tau, grid, 1, dt=dt, scheme=scheme,
                             seed=seed + 2 * k + 1)[:, 0, :]
+        ex_cov = ex_err = None
+        if exact:
+            from auv_gym.fokker_planck import predict as fp_predict
+
+            ex = fp_predict(params, noise, x0, tau, PAPER_TIMES, grid_points=0)
+            ex_cov, ex_err = ex.cov, ex.error_cov
         sets[name] = NoiseSetResult(name, grid, pred.mean, pred.cov, mc.mean, mc.cov,
-                                    n_paths, path)
+                                    n_paths, path, ex_cov, ex_err)
     settings = {"n_paths": n_paths, "dt": dt, "scheme": scheme, "seed": seed, "tau": [0.0] * 6,
                 "vehicle": PAPER_VEHICLE.as_dict(), "x0": PAPER_X0.tolist()}
     return PaperReproduction(sets, grid, noise_free, settings)
@@ -172,6 +184,9 @@ def table_rows(rep: PaperReproduction) -> list[dict[str, Any]]:
                 paper = PAPER_TABLES[name][i][k]
                 pred = float(res.predictor_cov[k, i, i])
                 mc = float(res.mc_cov[k, i, i])
+                ex = None if res.exact_cov is None else float(res.exact_cov[k, i, i])
+                ex_err = (None if res.exact_cov_error is None
+                          else float(res.exact_cov_error[k, i, i]))
                 rows.append({
                     "table": i + 1, "entry": f"P{i + 1}{i + 1}", "noise": name, "time": t,
                     "paper": paper, "predictor": pred, "monte_carlo": mc,
@@ -179,6 +194,10 @@ def table_rows(rep: PaperReproduction) -> list[dict[str, Any]]:
                     "predictor_over_paper": _ratio(pred, paper),
                     "mc_over_paper": _ratio(mc, paper),
                     "predictor_minus_mc_in_se": (pred - mc) / float(se[k]) if se[k] > 0 else None,
+                    "exact": ex, "exact_error": ex_err,
+                    "predictor_over_exact": (pred / ex if ex else None),
+                    "mc_minus_exact_in_se": ((mc - ex) / float(se[k])
+                                             if ex is not None and se[k] > 0 else None),
                 })
     return rows
 
@@ -195,17 +214,26 @@ def tables_markdown(rep: PaperReproduction) -> str:
         e = f"P{i + 1}{i + 1}"
         out.append(f"### Table {i + 1}: variance {e} of x{i + 1} ({STATE_NAMES[i]}, "
                    f"({STATE_UNITS[i]})²)\n")
-        out.append("| noise set | t [s] | paper | predictor (eq. 5) | Monte Carlo ± SE "
-                   "| predictor / paper | MC / paper | (pred − MC) / SE |")
-        out.append("|---|---:|---:|---:|---:|---:|---:|---:|")
+        has_exact = any(r["exact"] is not None for r in rows)
+        ex_head = " exact (Fokker–Planck) | predictor / exact − 1 |" if has_exact else ""
+        out.append("| noise set | t [s] | paper | predictor (eq. 5) | Monte Carlo ± SE |"
+                   + ex_head + " predictor / paper | MC / paper | (pred − MC) / SE |")
+        out.append("|---|---:|---:|---:|---:|" + ("---:|---:|" if has_exact else "")
+                   + "---:|---:|---:|")
         for r in rows:
             if r["table"] != i + 1:
                 continue
             eq = NOISE_SETS[r["noise"]][1]
+            ex_cols = ""
+            if has_exact:
+                rel = (None if r["predictor_over_exact"] is None
+                       else r["predictor_over_exact"] - 1.0)
+                ex_cols = f" {_fmt(r['exact'], '.4e')} | {_fmt(rel, '+.2%')} |"
             out.append(
                 f"| {r['noise']} {eq} | {r['time']:g} | {_fmt(r['paper'])} | "
                 f"{_fmt(r['predictor'])} | {_fmt(r['monte_carlo'])} ± "
-                f"{_fmt(r['monte_carlo_se'], '.1e')} | {_fmt(r['predictor_over_paper'], '.3f')} "
+                f"{_fmt(r['monte_carlo_se'], '.1e')} |" + ex_cols
+                + f" {_fmt(r['predictor_over_paper'], '.3f')} "
                 f"| {_fmt(r['mc_over_paper'], '.3f')} | "
                 f"{_fmt(r['predictor_minus_mc_in_se'], '+.2f')} |")
         out.append("")
@@ -300,6 +328,30 @@ def _closure_lines(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def _exact_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """Report lines on the closure's error against the exact (Fokker–Planck) solution."""
+    scored = [r for r in rows if r["predictor_over_exact"] is not None]
+    if not scored:
+        return []
+    worst = max(scored, key=lambda r: abs(r["predictor_over_exact"] - 1.0))
+    est = max((r["exact_error"] / r["exact"]) for r in scored if r["exact"])
+    mcz = [abs(r["mc_minus_exact_in_se"]) for r in scored
+           if r["mc_minus_exact_in_se"] is not None]
+    lines = [
+        "- **Closure vs the exact solution** (Fokker–Planck, SPEC §8, no closure; its "
+        f"reported relative error is at most {est:.1e} in these entries): the largest "
+        f"closure error is {worst['predictor_over_exact'] - 1.0:+.2%} ({worst['entry']}, "
+        f"{worst['noise']}, t = {worst['time']:g} s). Monte Carlo lies within "
+        f"{max(mcz):.1f} standard errors of the exact values.",
+    ]
+    for name in NOISE_SETS:
+        sub = [r for r in scored if r["noise"] == name and r["time"] == PAPER_TIMES[-1]]
+        if sub:
+            errs = ", ".join(f"{r['entry']} {r['predictor_over_exact'] - 1.0:+.2%}" for r in sub)
+            lines.append(f"  - {name} at t = {PAPER_TIMES[-1]:g} s: {errs}.")
+    return lines
+
+
 def report_markdown(rep: PaperReproduction, figures: list[Path]) -> str:
     """The short report: settings, tables, where the numbers differ from the paper and why."""
     rows = table_rows(rep)
@@ -325,12 +377,15 @@ def report_markdown(rep: PaperReproduction, figures: list[Path]) -> str:
         "",
         "The predictor integrates eq. (5a)/(5b) with the full 6×6 covariance "
         "(eq. 7 with A6 = N/Iz + …, erratum 1). \"(pred − MC)/SE\" is the predictor's distance "
-        "from the Monte Carlo variance in Monte Carlo standard errors.",
+        "from the Monte Carlo variance in Monte Carlo standard errors. \"exact "
+        "(Fokker–Planck)\" solves the Fokker–Planck equation of eq. 3 without closure "
+        "(SPEC §8, `auv_gym.fokker_planck`); \"predictor / exact − 1\" is the closure's error.",
         "",
         tables_markdown(rep),
         "## Where the numbers differ, and why",
         "",
         *_closure_lines(rows),
+        *_exact_lines(rows),
         f"- **Ours vs the paper**: predictor/paper ratios range from {min(ratios):.2f} to "
         f"{max(ratios):.2f}; {len(pred_dep)} of {len(ratios)} nonzero entries differ by more than "
         f"{DEPARTURE:.0%}:",

@@ -119,3 +119,20 @@ def test_cli_rejects_an_unusable_out_before_computing(tmp_path, capsys):
         assert main(["paper", "--out", out, "--paths", "2"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "--out" in err[0]
+
+
+def test_exact_column_against_monte_carlo_and_closure(rep):
+    """The "exact (Fokker–Planck)" column (SPEC §8): Monte Carlo agrees with it within its
+    SE everywhere (including eq. 10 at 75–100 s, where the closure does not), and the
+    report states the closure's error against it."""
+    rows = paper.table_rows(rep)
+    scored = [r for r in rows if r["mc_minus_exact_in_se"] is not None]
+    assert len(scored) == 3 * 2 * 4
+    assert max(abs(r["mc_minus_exact_in_se"]) for r in scored) < 4.5
+    (p22,) = [r for r in rows if r["entry"] == "P22" and r["noise"] == "paper-high"
+              and r["time"] == 100.0]
+    assert -0.095 < p22["predictor_over_exact"] - 1.0 < -0.075  # the issue's −8.4%
+    assert all(r["exact_error"] < 1e-3 * r["exact"] for r in scored)
+    report = paper.report_markdown(rep, [])
+    assert "Closure vs the exact solution" in report
+    assert "exact (Fokker–Planck)" in paper.tables_markdown(rep)

@@ -9,13 +9,15 @@ import sys
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "paper",
-        help="reproduce section 4: tables 1-3 (predictor and Monte Carlo vs the paper), "
-             "figures 3-8, a report",
+        help="reproduce section 4: tables 1-3 (predictor, Monte Carlo and the exact "
+             "Fokker-Planck solution vs the paper), figures 3-8, a report",
         description="Reproduce the paper's section 4: tables 1-3 side by side with the paper's "
-                    "numbers (ratio columns) from the moment predictor (eq. 5) and from Monte "
-                    "Carlo of the SDE (eq. 3), figures 3-8 as PNG, and report.md saying where "
-                    "the numbers differ and why. Forces are zero (the paper does not state "
-                    "them).",
+                    "numbers (ratio columns) from the moment predictor (eq. 5), from Monte "
+                    "Carlo of the SDE (eq. 3) and exactly from the Fokker-Planck equation "
+                    "(SPEC §8, column \"exact (Fokker-Planck)\"), figures 3-8 as PNG, and "
+                    "report.md saying where the numbers differ and why, with the closure's "
+                    "error against the exact solution. Forces are zero (the paper does not "
+                    "state them).",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     p.add_argument("--paths", default="20000", metavar="N",
