@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 
 #: Subcommand modules under auv_gym.commands, in --help order.
-COMMANDS = ("predict", "simulate", "derive", "paper", "view", "evaluate", "train", "bench")
+COMMANDS = ("predict", "simulate", "derive", "paper", "view", "evaluate", "train", "bench",
+            "closure_map")
 
 
 class UsageError(Exception):

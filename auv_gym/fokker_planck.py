@@ -22,10 +22,14 @@ at 100 s) and its centre travels ≈ 0.2 rad/s along the free-body orbit; diffus
 the exact angular identities of SPEC §1. Hence:
 
 * **A basis that follows the density.** The fields are expanded in the affine
-  coordinates ``ξ = L(t)⁻¹ (ω - m(t))``, where ``m`` and ``L Lᵀ`` are the Gaussian
-  closure's ω-mean and ω-covariance (eq. 5a/5b restricted to the closed ω-subsystem),
-  integrated alongside to rtol 1e-12. In ξ the density stays close to a standard normal
-  at every time and noise level, wherever along the orbit it has travelled: nothing is
+  coordinates ``ξ = L(t)⁻¹ (ω - m(t))``, where ``m`` and ``L Lᵀ`` are the density's own
+  (exact) ω-mean and ω-covariance, integrated alongside the fields: their rates
+  ``d E[ω]/dt = E[c(ω)]`` and ``d Cov[ω]/dt`` (which needs the third moments) are read
+  off the current coefficients. (Following the Gaussian closure's ω-moments instead was
+  tried first: on a vehicle with more asymmetric inertias the closure's ω-covariance is
+  50% off by 40 s and the expansion diverged.) In ξ the density keeps zero mean and
+  unit covariance at every time and noise level, wherever along the orbit it has
+  travelled: nothing is
   spent on the path it has left, and the noise level (eq. 9, eq. 10, 10×) changes
   nothing in the numerics. The change of variables is exact: with ``ũ = det L · u`` each
   field obeys ``∂ũ/∂t = -∇_ξ·(w ũ) + ½ ∇_ξ·(D ∇_ξ ũ) + reaction``, where
@@ -87,11 +91,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from scipy import sparse
-from scipy.integrate import solve_ivp
+from scipy.integrate import DOP853
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
 from auv_gym.integrators import check_times
@@ -141,6 +146,7 @@ class FokkerPlanckSolution(MomentSolution):
         tail: norm of the density's coefficients of the top degree (a resolution
             indicator), (T,).
         n_modes: basis functions per field.
+        failure: why the solve stopped early (only with ``partial=True``), else "".
     """
 
     error_mean: Array = field(default_factory=lambda: np.zeros((0, 6)))
@@ -160,6 +166,7 @@ class FokkerPlanckSolution(MomentSolution):
     from_pde: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     tail: Array = field(default_factory=lambda: np.zeros(0))
     n_modes: int = 0
+    failure: str = ""
 
     def omega_points(self, k: int) -> Array:
         """The grid's ω points at output k, shape (n, n, n, 3)."""
@@ -249,6 +256,7 @@ class _Basis:
                 a[j] += 1
                 a[k] += 1
                 self.i2[j, k] = self.index[tuple(a)]
+        self._t3 = self._third_tables()
 
     def second_moments(self, a: Array) -> Array:
         """∫ ξ_j ξ_k ũ from coefficients a (size, ...) → (3, 3, ...)."""
@@ -260,24 +268,30 @@ class _Basis:
     def third_moments(self, a: Array) -> Array:
         """∫ ξ_i ξ_j ξ_k ũ from coefficients a (size,) → (3, 3, 3).
 
-        ξ³ = √6 h_3 + 3 h_1, ξ_j² ξ_k = (√2 h_2(ξ_j) + 1) h_1(ξ_k), ξ_1 ξ_2 ξ_3 = h_1 h_1 h_1.
+        ξ³ = √6 h_3 + 3 h_1, ξ_j² ξ_k = (√2 h_2(ξ_j) + 1) h_1(ξ_k), ξ_1 ξ_2 ξ_3 = h_1 h_1 h_1
+        (index tables built once, :meth:`_third_tables`).
         """
-        out = np.empty((3, 3, 3))
+        i3, c3, j3, d3 = self._t3
+        return (c3 * a[i3] + d3 * a[j3]).reshape(3, 3, 3)
+
+    def _third_tables(self) -> tuple[Array, Array, Array, Array]:
+        i3, c3, j3, d3 = [], [], [], []
         for i in range(3):
             for j in range(3):
                 for k in range(3):
                     al = [0, 0, 0]
                     for c in (i, j, k):
                         al[c] += 1
-                    v = a[self.index[tuple(al)]]
-                    for c in range(3):
-                        if al[c] == 3:
-                            v = math.sqrt(6.0) * v + 3.0 * a[self.i1[c]]
-                        elif al[c] == 2:
-                            other = next(d for d in range(3) if al[d] == 1)
-                            v = math.sqrt(2.0) * v + a[self.i1[other]]
-                    out[i, j, k] = v
-        return out
+                    i3.append(self.index[tuple(al)])
+                    if 3 in al:
+                        c = al.index(3)
+                        c3.append(math.sqrt(6.0)), j3.append(self.i1[c]), d3.append(3.0)
+                    elif 2 in al:
+                        other = al.index(1)
+                        c3.append(math.sqrt(2.0)), j3.append(self.i1[other]), d3.append(1.0)
+                    else:
+                        c3.append(1.0), j3.append(0), d3.append(0.0)
+        return (np.array(i3), np.array(c3), np.array(j3), np.array(d3))
 
     def evaluate(self, a: Array, xi: Array) -> Array:
         """Σ_α a_α ψ_α on the grid xi³; a of shape (size, F) → (F, n, n, n)."""
@@ -368,11 +382,12 @@ class _Problem:
         M2 = b.second_moments(a) / mass
         M3 = b.third_moments(a) / mass
         Cx = M2 - np.outer(e, e)
-        Tx = (M3 - np.einsum("i,jk->ijk", e, M2) - np.einsum("j,ik->ijk", e, M2)
-              - np.einsum("k,ij->ijk", e, M2) + 3.0 * np.einsum("i,j,k->ijk", e, e, e))
+        eM = e[:, None, None] * M2[None]
+        Tx = (M3 - eM - eM.transpose(1, 0, 2) - eM.transpose(1, 2, 0)
+              + 3.0 * e[:, None, None] * e[None, :, None] * e[None, None, :])
         mu = m + L @ e
         S = L @ Cx @ L.T
-        Tw = np.einsum("ia,jb,kc,abc->ijk", L, L, L, Tx)
+        Tw = np.tensordot(L, L @ (Tx @ L.T), axes=(1, 0))  # Σ L_ia L_jb L_kc Tx_abc
         k = self.kk
         c_mu, J = self._c_J(mu)
         dm = c_mu + np.array([k[0] * S[1, 2], k[1] * S[0, 2], k[2] * S[0, 1]])
@@ -492,7 +507,7 @@ def _moments(basis: _Basis, C: Array, m: Array, L: Array, R: Array,
 
 def _solve_pde(params: VehicleParams, g: Array, tau: Array, t_start: float, m0: Array,
                P0: Array, t_out: Array, deg: int, rtol: float, grid: Array | None,
-               max_nfev: int = 10**9) -> dict[str, object]:
+               max_nfev: int = 10**9, partial: bool = False) -> dict[str, Any]:
     """Run the PDEs from a Gaussian N(m0, P0) at t_start to the times t_out (>= t_start)."""
     acc = tau * params.input_scale
     basis = _Basis(deg)
@@ -519,28 +534,41 @@ def _solve_pde(params: VehicleParams, g: Array, tau: Array, t_start: float, m0: 
     cmean = np.empty((T, 3, ng, ng, ng))
     supp = np.empty((T, ng, ng, ng), dtype=bool)
     later = t_out > t_start
-    ys = iter(())
+    ys: list[Array] = []
+    failure = ""
     if np.any(later):
+        want = t_out[later]
+        solver = DOP853(prob.rhs, t_start, y0, t_end, rtol=rtol, atol=atol)
         try:
             with np.errstate(over="raise", invalid="raise"):
-                sol = solve_ivp(prob.rhs, (t_start, t_end), y0, method="DOP853",
-                                t_eval=t_out[later], rtol=rtol, atol=atol)
+                while len(ys) < want.size:
+                    msg = solver.step()
+                    if solver.status == "failed":
+                        raise RuntimeError(f"Fokker-Planck solve: {msg}")
+                    if np.any(want[len(ys):] <= solver.t):
+                        dense = solver.dense_output()
+                        while len(ys) < want.size and want[len(ys)] <= solver.t:
+                            ys.append(dense(want[len(ys)]))
         except _TooManySteps as e:
-            raise RuntimeError(
-                f"Fokker-Planck solve: gave up after {max_nfev} evaluations at t = "
-                f"{e.args[0]:.4g} s (the density has left what a degree-{deg} basis "
-                "resolves, or raise max_nfev)") from None
+            failure = (f"Fokker-Planck solve: gave up after {max_nfev} evaluations at t = "
+                       f"{e.args[0]:.4g} s (the density has left what a degree-{deg} basis "
+                       "resolves, or raise max_nfev)")
         except (np.linalg.LinAlgError, FloatingPointError) as e:
-            raise RuntimeError(
-                f"Fokker-Planck solve: the expansion broke down ({e}); the density is too "
-                f"far from Gaussian for a degree-{deg} basis at this horizon") from None
-        if not sol.success:
-            raise RuntimeError(f"Fokker-Planck solve: {sol.message}")
-        ys = iter(sol.y.T)
+            failure = (f"Fokker-Planck solve: the expansion broke down near t = "
+                       f"{solver.t:.4g} s ({e}); the density is too far from Gaussian for a "
+                       f"degree-{deg} basis at this horizon")
+        except RuntimeError as e:
+            failure = str(e)
+        if failure and not partial:
+            raise RuntimeError(failure)
+    n_done = int(np.sum(~later)) + len(ys)
+    ys_it = iter(ys)
     tail = np.zeros(T)
     top = basis.alphas[: basis.size].sum(axis=1) == deg
     for k, t in enumerate(t_out):
-        y = y0 if not later[k] else next(ys)
+        if k >= n_done:
+            break
+        y = y0 if not later[k] else next(ys_it)
         if not np.all(np.isfinite(y)):
             raise RuntimeError(f"Fokker-Planck solve: non-finite values at t = {t:g} s")
         C, m, P, R = prob.split(y)
@@ -558,9 +586,11 @@ def _solve_pde(params: VehicleParams, g: Array, tau: Array, t_start: float, m0: 
             safe = np.where(s, f, 1.0)
             mu = np.einsum("ab,bijk->aijk", R, F[1:4])
             cmean[k] = np.where(s, mu / safe, 0.0)
-    return {"mean": means, "cov": covs, "mass": mass, "frame_mean": fr_m, "frame_chol": fr_L,
-            "density": dens, "cond_mean": cmean, "support": supp, "nfev": prob.nfev,
-            "tail": tail, "size": basis.size}
+    cut = slice(0, n_done)
+    return {"mean": means[cut], "cov": covs[cut], "mass": mass[cut], "frame_mean": fr_m[cut],
+            "frame_chol": fr_L[cut], "density": dens[cut], "cond_mean": cmean[cut],
+            "support": supp[cut], "nfev": prob.nfev, "tail": tail[cut], "size": basis.size,
+            "failure": failure, "n_done": n_done}
 
 
 def predict(
@@ -578,6 +608,7 @@ def predict(
     error_estimate: bool = True,
     grid_points: int = DEFAULT_GRID_POINTS,
     max_nfev: int = 200_000,
+    partial: bool = False,
 ) -> FokkerPlanckSolution:
     """Exact mean and covariance of the SDE (eq. 3) from the Fokker–Planck equation (SPEC §8).
 
@@ -594,13 +625,17 @@ def predict(
         P0: initial covariance (6, 6); None or zero: the paper's point start (from t0).
             Otherwise its ω-block must be positive definite (a Gaussian prior).
         degree: total degree of the Hermite basis (>= 4).
-        degree_coarse: degree of the error run (default ``max(2, degree - 4)``).
+        degree_coarse: degree of the error run (default ``max(3, degree - 4)``; the frame
+            needs the third moments).
         t0: start time of the point start, s (> 0).
         rtol: relative tolerance of the time integrator.
         error_estimate: run the coarse basis too and report the difference.
         grid_points: points per axis of the output grid of the density and E[v|ω]
             (0: none).
         max_nfev: give up (RuntimeError) after this many right-hand-side evaluations.
+        partial: instead of raising when the solve fails (gives up, or the expansion
+            breaks down), return the times reached before the failure (``failure``
+            says why; ``times`` is then shorter than asked).
 
     Returns:
         A :class:`FokkerPlanckSolution`.
@@ -616,8 +651,8 @@ def predict(
     P0a = np.zeros((STATE_DIM, STATE_DIM)) if P0 is None else _check_cov(P0, "P0")
     degree = _int_at_least("degree", degree, 4)
     if degree_coarse is None:
-        degree_coarse = max(2, degree - 4)
-    degree_coarse = _int_at_least("degree_coarse", degree_coarse, 2)
+        degree_coarse = max(3, degree - 4)
+    degree_coarse = _int_at_least("degree_coarse", degree_coarse, 3)
     if degree_coarse >= degree:
         raise ValueError(f"degree_coarse must be < degree = {degree}, got {degree_coarse}")
     grid_points = _int_at_least("grid_points", grid_points, 0)
@@ -657,15 +692,28 @@ def predict(
     t_run = np.unique(np.concatenate([t_pde, [2.0 * t_start]])) if point else t_pde
     half = 4.5
     grid = (np.linspace(-half, half, grid_points) if grid_points else None)
-    fine = _solve_pde(params, g, tau, t_start, m_s, P_s, t_run, degree, rtol, grid, max_nfev)
+    fine = _solve_pde(params, g, tau, t_start, m_s, P_s, t_run, degree, rtol, grid, max_nfev,
+                      partial)
+    failure = fine["failure"]
+    if failure:  # partial: keep the times reached
+        reached = t_run[fine["n_done"] - 1] if fine["n_done"] else -1.0
+        keep = t <= reached
+        if not np.any(keep):
+            raise RuntimeError(failure)
+        t, pde = t[keep], pde[keep]
+        t_pde = t[pde]
+        T = t.size
     idx = np.searchsorted(t_run, t_pde)
     start_err = 0.0
     if point:
         k2 = int(np.searchsorted(t_run, 2.0 * t_start))
-        d = np.sqrt(np.abs(np.diagonal(st.cov[1])))
-        sc = np.outer(d, d)
-        start_err = float(np.max(np.abs(fine["cov"][k2] - st.cov[1])
-                                 / np.where(sc > 0, sc, 1.0)))
+        if k2 < fine["n_done"]:
+            d = np.sqrt(np.abs(np.diagonal(st.cov[1])))
+            sc = np.outer(d, d)
+            start_err = float(np.max(np.abs(fine["cov"][k2] - st.cov[1])
+                                     / np.where(sc > 0, sc, 1.0)))
+        else:
+            start_err = math.inf
     err_m = np.zeros((T, 6))
     err_c = np.zeros((T, 6, 6))
     mean = np.empty((T, 6))
@@ -677,9 +725,13 @@ def predict(
         mean[~pde], cov[~pde] = cl.mean, cl.cov
     if error_estimate and t_pde.size:
         coarse = _solve_pde(params, g, tau, t_start, m_s, P_s, t_pde, degree_coarse, rtol,
-                            None, max_nfev)
-        err_m[pde] += np.abs(coarse["mean"] - mean[pde])
-        err_c[pde] += np.abs(coarse["cov"] - cov[pde])
+                            None, max_nfev, partial)
+        nc = coarse["n_done"]
+        rows = np.nonzero(pde)[0]
+        err_m[rows[:nc]] += np.abs(coarse["mean"] - mean[rows[:nc]])
+        err_c[rows[:nc]] += np.abs(coarse["cov"] - cov[rows[:nc]])
+        err_m[rows[nc:]] = math.inf  # the coarse run failed first: no estimate there
+        err_c[rows[nc:]] = math.inf
     else:
         degree_coarse = 0
     sd = np.sqrt(np.abs(np.diagonal(cov, axis1=-2, axis2=-1)))

@@ -196,3 +196,23 @@ def test_bad_input() -> None:
     with pytest.raises(ValueError, match="singular"):
         fp.predict(PAPER_VEHICLE, AdditiveNoise((1e-3,) * 3 + (1e-3, 0.0, 0.0)), PAPER_X0,
                    np.zeros(6), [5.0])
+
+
+def test_basis_moments_against_gauss_hermite_quadrature() -> None:
+    """The moments read off the coefficients (used for the output and for the frame)
+    equal ∫ ξ^α ũ by a 30-point Gauss–Hermite rule on the expansion's values."""
+    b = fp._Basis(6)
+    a = np.random.default_rng(0).normal(size=b.size)
+    x, w = np.polynomial.hermite_e.hermegauss(30)
+    w = w / math.sqrt(2.0 * math.pi)
+    phi = np.exp(-0.5 * x * x) / math.sqrt(2.0 * math.pi)
+    F = b.evaluate(a[:, None], x)[0] / (phi[:, None, None] * phi[None, :, None]
+                                        * phi[None, None, :])
+    W = w[:, None, None] * w[None, :, None] * w[None, None, :] * F
+    X = np.meshgrid(x, x, x, indexing="ij")
+    np.testing.assert_allclose(a[0], W.sum(), atol=1e-12)
+    m2 = [[np.sum(W * X[i] * X[j]) for j in range(3)] for i in range(3)]
+    np.testing.assert_allclose(b.second_moments(a), m2, atol=1e-12)
+    m3 = [[[np.sum(W * X[i] * X[j] * X[k]) for k in range(3)] for j in range(3)]
+          for i in range(3)]
+    np.testing.assert_allclose(b.third_moments(a), m3, atol=1e-12)
