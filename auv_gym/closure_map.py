@@ -89,6 +89,34 @@ def compute(scales: Sequence[float] = SCALES, horizons: Sequence[float] = HORIZO
     return ClosureMap(sc, hz, err, serr, resolved, notes)
 
 
+def merge(maps: Sequence[ClosureMap]) -> ClosureMap:
+    """Maps over disjoint noise scales (same horizons) as one, sorted by scale: each scale
+    is an independent solve, so this equals one run over all the scales."""
+    hz = maps[0].horizons
+    if any(m.horizons.shape != hz.shape or np.any(m.horizons != hz) for m in maps):
+        raise ValueError("maps: the horizons must be the same")
+    sc = np.concatenate([m.scales for m in maps])
+    order = np.argsort(sc)
+    notes: dict[str, str] = {}
+    for m in maps:
+        notes.update(m.notes)
+    cat = lambda name: np.concatenate([getattr(m, name) for m in maps])[order]  # noqa: E731
+    return ClosureMap(sc[order], hz, cat("error"), cat("solver_error"), cat("resolved"),
+                      notes)
+
+
+def from_json(doc: dict[str, Any]) -> ClosureMap:
+    """Inverse of :func:`to_json` (None entries back to NaN)."""
+    def arr(x: Any) -> Array:
+        return np.array([[[math.nan if v is None else v for v in row] for row in plane]
+                         for plane in x], dtype=np.float64)
+
+    return ClosureMap(np.asarray(doc["scales"], dtype=np.float64),
+                      np.asarray(doc["horizons"], dtype=np.float64), arr(doc["error"]),
+                      arr(doc["solver_error"]), np.asarray(doc["resolved"], dtype=bool),
+                      dict(doc["notes"]))
+
+
 def table_markdown(cm: ClosureMap) -> str:
     """One table per quantity: rows noise scale, columns horizon; '—' where unresolved."""
     out = ["# Closure-error map: Gaussian closure (eq. 5) against the exact solution "
@@ -116,7 +144,9 @@ def table_markdown(cm: ClosureMap) -> str:
 
 def first_crossings(cm: ClosureMap, level: float) -> dict[float, float | None]:
     """Per noise scale, the first horizon where the worst quantity's error passes level."""
-    worst = np.nanmax(np.where(cm.resolved[..., None], cm.error, np.nan), axis=2)
+    # unresolved cells never count as a crossing
+    worst = np.max(np.where(cm.resolved[..., None] & np.isfinite(cm.error), cm.error,
+                            -np.inf), axis=2)
     out: dict[float, float | None] = {}
     for a, s in enumerate(cm.scales):
         over = np.nonzero(worst[a] > level)[0]
@@ -154,7 +184,7 @@ def figure(cm: ClosureMap, path: Path) -> Path:
         im = ax.pcolormesh(X, Y, np.clip(Z, 1e-4, 1.0), norm=norm, cmap="magma_r",
                            shading="nearest")
         if np.sum(np.isfinite(Z)) >= 4:
-            cs = ax.contour(X, Y, np.nan_to_num(Z, nan=1.0), levels=list(LEVELS),
+            cs = ax.contour(X, Y, np.ma.masked_invalid(Z), levels=list(LEVELS),
                             colors=["tab:blue", "tab:green"], linewidths=1.8)
             ax.clabel(cs, fmt={LEVELS[0]: "1%", LEVELS[1]: "10%"}, fontsize=8)
         bad = ~cm.resolved

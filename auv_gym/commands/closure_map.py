@@ -28,6 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    metavar="T1,T2,..", help="horizons in s, > 0 (default %(default)s)")
     p.add_argument("--degree", default="10", metavar="D",
                    help="Hermite degree of the exact solver (default 10)")
+    p.add_argument("--max-nfev", default="40000", metavar="N",
+                   help="per noise scale, give up the exact solve after N evaluations and "
+                        "mark the later horizons unresolved (default 40000)")
     p.set_defaults(run=run)
 
 
@@ -43,12 +46,13 @@ def run(args: argparse.Namespace) -> int:
     if any(h <= 0 for h in horizons) or len(set(horizons)) != len(horizons):
         raise UsageError(f"--horizons: must be > 0 and increasing, got {args.horizons!r}")
     degree = positive_int("--degree", args.degree, minimum=6)
+    max_nfev = positive_int("--max-nfev", args.max_nfev, minimum=100)
     try:
         check_replaceable(args.out)
     except OutputError as e:
         raise UsageError(f"--out: {e}") from None
     cm = compute(sorted(scales), horizons, degree=degree,
-                 progress=lambda m: print(m, file=sys.stderr))
+                 progress=lambda m: print(m, file=sys.stderr), max_nfev=max_nfev)
     try:
         files = write(cm, args.out)
     except OutputError as e:
