@@ -164,6 +164,15 @@ def first_crossings_markdown(cm: ClosureMap) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _log_edges(v: Array) -> Array:
+    """Cell edges around log-spaced centres (geometric midpoints, ends mirrored)."""
+    lv = np.log(np.asarray(v, dtype=np.float64))
+    if lv.size == 1:
+        return np.exp(np.array([lv[0] - 0.5, lv[0] + 0.5]))
+    mid = 0.5 * (lv[1:] + lv[:-1])
+    return np.exp(np.concatenate([[2 * lv[0] - mid[0]], mid, [2 * lv[-1] - mid[-1]]]))
+
+
 def figure(cm: ClosureMap, path: Path) -> Path:
     """Heat maps (log colour) per quantity, with the 1% and 10% contour lines."""
     import matplotlib
@@ -181,8 +190,8 @@ def figure(cm: ClosureMap, path: Path) -> Path:
             ax.axis("off")
             continue
         Z = np.where(cm.resolved, cm.error[..., q], np.nan)
-        im = ax.pcolormesh(X, Y, np.clip(Z, 1e-4, 1.0), norm=norm, cmap="magma_r",
-                           shading="nearest")
+        im = ax.pcolormesh(_log_edges(cm.horizons), _log_edges(cm.scales),
+                           np.clip(Z, 1e-4, 1.0), norm=norm, cmap="magma_r", shading="flat")
         if np.sum(np.isfinite(Z)) >= 4:
             cs = ax.contour(X, Y, np.ma.masked_invalid(Z), levels=list(LEVELS),
                             colors=["tab:blue", "tab:green"], linewidths=1.8)
@@ -192,6 +201,9 @@ def figure(cm: ClosureMap, path: Path) -> Path:
             ax.scatter(X[bad], Y[bad], marker="x", color="0.5", s=30, label="unresolved")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.set_xticks(cm.horizons, [f"{h:g}" for h in cm.horizons], fontsize=7)
+        ax.set_yticks(cm.scales, [f"{v:g}" for v in cm.scales], fontsize=7)
+        ax.minorticks_off()
         ax.set_xlabel("horizon [s]")
         ax.set_ylabel("noise scale × eq. (10)")
         ax.set_title(QUANTITIES[q] if q < 6 else "mean (max |Δ| / σ)")
