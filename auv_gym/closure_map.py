@@ -3,10 +3,10 @@
 For the paper's vehicle and initial state (tau = 0), over horizon (10–300 s) × noise scale
 (0.1× … 10× eq. 10), the relative error of the closure's (eq. 5a/5b) variances P_ii and
 of its mean (``max_i |Δ<x_i>| / σ_i``, in exact standard deviations) against the exact
-moments of :func:`auv_gym.fokker_planck.predict`. A cell counts as *resolved* when the
-exact solver's own error estimate is below a tenth of the closure's error (or below
-1e-4 relative); cells where the solver gave up or its estimate is larger are marked
-"unresolved" rather than guessed.
+moments of :func:`auv_gym.fokker_planck.predict`. A cell counts as *resolved* when, for
+every quantity, the exact solver's own error estimate is below a tenth of the closure's
+error or below 0.1% (the accuracy that makes the 1% line meaningful); cells where the
+solver gave up or its estimate is larger are marked "unresolved" rather than guessed.
 
 :func:`compute` returns a :class:`ClosureMap`; :func:`write` puts ``closure_map.png``,
 ``closure_map.md`` and ``closure_map.json`` in a folder via
@@ -84,9 +84,20 @@ def compute(scales: Sequence[float] = SCALES, horizons: Sequence[float] = HORIZO
         serr[a, :upto, :6] = np.diagonal(sol.error_cov, axis1=1, axis2=2) / var_e
         err[a, :upto, 6] = np.max(np.abs(cl.mean[:upto] - sol.mean) / sd, axis=1)
         serr[a, :upto, 6] = np.max(sol.error_mean / sd, axis=1)
+    return ClosureMap(sc, hz, err, serr, resolved_cells(err, serr), notes)
+
+
+#: An entry is resolved when the exact solver's estimate is below a tenth of the
+#: closure's error, or below this (the 0.1% that makes the 1% line meaningful).
+RESOLVED_FLOOR = 1e-3
+
+
+def resolved_cells(err: Array, serr: Array) -> Array:
+    """(S, H) bool: every quantity of the cell resolved (see :data:`RESOLVED_FLOOR`)."""
+    ok = np.isfinite(err) & np.isfinite(serr)
     with np.errstate(invalid="ignore"):
-        resolved = np.all((serr < np.maximum(0.1 * err, 1e-4)), axis=2)
-    return ClosureMap(sc, hz, err, serr, resolved, notes)
+        ok &= serr <= np.maximum(0.1 * np.where(ok, err, 0.0), RESOLVED_FLOOR)
+    return np.all(ok, axis=2)
 
 
 def merge(maps: Sequence[ClosureMap]) -> ClosureMap:
@@ -123,8 +134,8 @@ def table_markdown(cm: ClosureMap) -> str:
            "(SPEC §8)", "",
            "Paper's vehicle and x0, tau = 0, noise = scale × eq. (10). Entries: "
            "|closure / exact − 1| for the variances, max_i |Δ<x_i>| / σ_i for the mean; "
-           "'—': the exact solver's estimate is not below a tenth of the entry "
-           "(unresolved).", ""]
+           "'—': unresolved (the exact solver's estimate is neither below a tenth of the "
+           "entry nor below 0.1%).", ""]
     for q, name in enumerate(QUANTITIES):
         out.append(f"## {name}\n")
         out.append("| scale × eq. (10) | " + " | ".join(f"{h:g} s" for h in cm.horizons) + " |")
