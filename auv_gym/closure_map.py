@@ -93,11 +93,13 @@ RESOLVED_FLOOR = 1e-3
 
 
 def resolved_cells(err: Array, serr: Array) -> Array:
-    """(S, H) bool: every quantity of the cell resolved (see :data:`RESOLVED_FLOOR`)."""
+    """(S, H) bool: every quantity of the cell resolved (see :data:`RESOLVED_FLOOR`), and
+    every earlier horizon of its noise scale too (a solve that lost the density once
+    is not trusted later, even where its twin runs happen to agree again)."""
     ok = np.isfinite(err) & np.isfinite(serr)
     with np.errstate(invalid="ignore"):
         ok &= serr <= np.maximum(0.1 * np.where(ok, err, 0.0), RESOLVED_FLOOR)
-    return np.all(ok, axis=2)
+    return np.logical_and.accumulate(np.all(ok, axis=2), axis=1)
 
 
 def merge(maps: Sequence[ClosureMap]) -> ClosureMap:
