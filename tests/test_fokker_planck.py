@@ -16,6 +16,7 @@ import pytest
 
 from auv_gym import fokker_planck as fp
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0, VehicleParams
+from auv_gym.fokker_planck_basis import HermiteBasis
 from auv_gym.integrators import simulate
 from auv_gym.moments import predict as closure
 from auv_gym.noise import PAPER_HIGH, AdditiveNoise, ForceProportionalNoise
@@ -201,7 +202,7 @@ def test_bad_input() -> None:
 def test_basis_moments_against_gauss_hermite_quadrature() -> None:
     """The moments read off the coefficients (used for the output and for the frame)
     equal ∫ ξ^α ũ by a 30-point Gauss–Hermite rule on the expansion's values."""
-    b = fp._Basis(6)
+    b = HermiteBasis(6)
     a = np.random.default_rng(0).normal(size=b.size)
     x, w = np.polynomial.hermite_e.hermegauss(30)
     w = w / math.sqrt(2.0 * math.pi)
