@@ -22,7 +22,8 @@ import numpy as np
 from auv_gym import validation as V
 
 #: Subcommand modules under auv_gym.commands, in --help order.
-COMMANDS = ("predict", "simulate", "derive", "paper", "view", "evaluate", "train", "bench")
+COMMANDS = ("predict", "simulate", "derive", "paper", "view", "evaluate", "train", "bench",
+            "closure_map")
 
 
 class UsageError(Exception):
