@@ -19,7 +19,7 @@ import yaml
 import auv_gym  # noqa: F401  (registers the env)
 from auv_gym.cli import main
 from auv_gym.evaluation import evaluate_policy, load_policy
-from auv_gym.rerun_log import RecordingReader
+from auv_gym.rerun_log import RecordingReader, partial_files
 from auv_gym.rl.evaluate_table import DEFAULT_AGENTS, paired_difference, run_table
 from auv_gym.rl.hparams import HYPERPARAMS_DIR, check_hyperparams
 from auv_gym.rl.policy import detect_algo, load_sb3_policy
@@ -77,7 +77,7 @@ def test_cli_training_run_writes_models_stats_curves_metadata(sac_run: Path):
                  "last_model_vecnormalize.pkl", "evaluations.npz", "train.rrd",
                  "metadata.json"):
         assert (sac_run / name).is_file(), name
-    assert not (sac_run / "train.rrd.partial").exists()
+    assert not partial_files(sac_run / "train.rrd")  # the writer finished
     meta = json.loads((sac_run / "metadata.json").read_text())
     assert meta["algo"] == "sac" and meta["seed"] == 3 and meta["timesteps"] == 300
     assert meta["command"].startswith("auv-gym train --algo sac --timesteps 300 --seed 3")

@@ -376,9 +376,8 @@ def test_closed_loop_moment_prediction_of_lqr_return_matches_monte_carlo():
 
 
 def test_rgb_array_frames_through_auv_gym_rendering():
-    """render_mode="rgb_array" draws with auv_gym.rendering (the viz module; skipped
-    until it is merged) and works with Gymnasium's RecordVideo-style frame loop."""
-    pytest.importorskip("auv_gym.rendering")
+    """render_mode="rgb_array" draws with auv_gym.rendering and works with Gymnasium's
+    RecordVideo-style frame loop."""
     env = gym.make("auv_gym:AUVTrack-v0", render_mode="rgb_array")
     assert "rgb_array" in env.unwrapped.metadata["render_modes"]
     env.reset(seed=0)

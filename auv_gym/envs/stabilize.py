@@ -186,7 +186,8 @@ class AUVStabilizeEnv(FastStabilizeOutputs, AUVEnv):
     ``sim_time`` (``info["time"]``) and ``step`` timelines. An episode starts at
     ``reset`` and ends at termination, at the next ``reset`` (truncation by ``TimeLimit``
     happens outside the env) or at ``close``; only episodes with at least one step are
-    written. While it runs, the file is ``episode-<k>.rrd.partial``: every
+    written. While it runs, the file is a temporary ``.episode-<k>.rrd.<random>.partial``
+    beside the final name (:func:`auv_gym.rerun_log.partial_files`): every
     ``rerun_flush_every`` steps, and at every ``render()``, the new steps are sent as
     columns and flushed to disk, so a killed process leaves a readable prefix
     (``auv-gym view`` recovers it). ``render()`` returns None in both modes. With
