@@ -71,6 +71,13 @@ def _predictor(sc: Scenario, **kw: Any) -> Estimator:
     return MomentPredictor(*_args(sc), **kw)
 
 
+def _exact(sc: Scenario, **kw: Any) -> Estimator:
+    from auv_gym.estimators.exact import ExactPredictor
+
+    kw.setdefault("horizon", sc.t_end)
+    return ExactPredictor(*_args(sc), **kw)
+
+
 def _ekf(second_order: bool) -> Factory:
     def make(sc: Scenario, **kw: Any) -> Estimator:
         from auv_gym.estimators.ekf import ContinuousDiscreteEKF
@@ -121,6 +128,9 @@ def _stonesoup_ukf(sc: Scenario, **kw: Any) -> Estimator:
 ESTIMATORS: dict[str, EstimatorSpec] = {
     "predictor": EstimatorSpec(_predictor, "Gaussian-closure moment predictor, eq. 5, no "
                                "updates", open_loop=True),
+    "fokker-planck": EstimatorSpec(_exact, "exact moments from the Fokker-Planck equation "
+                                   "(SPEC §8, no closure), no updates; refused where its "
+                                   "error estimate passes 1%", open_loop=True, in_all=False),
     "ekf2": EstimatorSpec(_ekf(True), "continuous-discrete EKF, predict = eq. 5a/5b"),
     "ekf1": EstimatorSpec(_ekf(False), "the same EKF without the second-order mean term"),
     "ukf": EstimatorSpec(_ukf, "filterpy UKF, batched sigma-point flow, Van Loan Q"),
