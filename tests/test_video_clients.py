@@ -1,23 +1,21 @@
 """Video recorders of the ecosystem over frames of :class:`auv_gym.rendering.Renderer`.
 
-Gymnasium's ``RecordVideo`` and stable-baselines3's ``VecVideoRecorder`` are driven the way
-their users drive them, over a small wrapper (written here) that gives ``AUVStabilize-v0``
-an ``rgb_array`` render mode from the env's ``info`` (pose, state, applied forces). The
-videos are read back with imageio-ffmpeg's reader: frame count, size and colours.
+Gymnasium's ``RecordVideo`` and stable-baselines3's ``VecVideoRecorder`` (over SB3's own
+``make_vec_env``, which passes ``render_mode="rgb_array"``) are driven the way their users
+drive them, on ``gym.make("auv_gym:AUVStabilize-v0", render_mode="rgb_array")``. The videos
+are read back with imageio-ffmpeg's reader: frame count, size and colours.
 
 Needs the ``clients`` extra (moviepy, which both recorders import).
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import auv_gym  # noqa: F401  (registers the env)
-from auv_gym.rendering import COLORS, Renderer
+from auv_gym.rendering import COLORS
 
 pytest.importorskip("moviepy", reason="the clients extra (moviepy) is not installed")
 imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
@@ -25,40 +23,10 @@ imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
 STEPS = 12
 
 
-class RenderedAUV(gym.Wrapper):
-    """``AUVStabilize-v0`` with ``render_mode="rgb_array"`` frames from a Renderer."""
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
-
-    def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
-        self.renderer = Renderer(320, 240)
-
-    @property
-    def render_mode(self) -> str:
-        return "rgb_array"
-
-    def _add(self, info: dict[str, Any]) -> None:
-        self.renderer.add(info["state"], info["position_ned"], info["quaternion"],
-                          info["tau"], info["time"])
-
-    def reset(self, **kw: Any):
-        obs, info = self.env.reset(**kw)
-        self.renderer.reset()
-        self._add(info)
-        return obs, info
-
-    def step(self, action):
-        out = self.env.step(action)
-        self._add(out[-1])
-        return out
-
-    def render(self) -> np.ndarray:
-        return self.renderer.frame()
-
-
 def make_env() -> gym.Env:
-    return RenderedAUV(gym.make("AUVStabilize-v0", max_episode_steps=STEPS))
+    """The env itself, as a user makes it: its own ``rgb_array`` mode (auv_gym.rendering)."""
+    return gym.make("auv_gym:AUVStabilize-v0", render_mode="rgb_array",
+                    max_episode_steps=STEPS)
 
 
 def read_video(path) -> np.ndarray:
@@ -92,9 +60,12 @@ def test_gymnasium_record_video(tmp_path):
 
 def test_sb3_vec_video_recorder(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecVideoRecorder
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecVideoRecorder
 
-    venv = VecVideoRecorder(DummyVecEnv([make_env]), str(tmp_path),
+    venv = make_vec_env("auv_gym:AUVStabilize-v0", n_envs=1,
+                        env_kwargs={"max_episode_steps": STEPS})
+    venv = VecVideoRecorder(venv, str(tmp_path),
                             record_video_trigger=lambda step: step == 0, video_length=8)
     venv.reset()
     for _ in range(10):
