@@ -47,3 +47,19 @@ def test_benchmark_scores_the_exact_row_beside_the_predictor():
     # over 10 s from this prior the closure is within a fraction of a percent of exact
     np.testing.assert_allclose(e.rmse, p.rmse, rtol=0.05)
     assert np.isfinite(e.nees.mean)
+
+
+def test_long_horizon_closure_check_against_the_exact_solution():
+    """The bench's closure check reports the closure's error against the exact moments:
+    at 100 s with eq. (10) P22 about -8.4% and P33 about +7.7% (the issue's independent
+    Rao-Blackwellised Monte Carlo over 10^5 ω-paths), resolved, and the Monte Carlo
+    within a few standard errors of the exact variances."""
+    from auv_gym.estimators.report import exact_table, run_closure
+
+    c = run_closure(bench_scenario("paper-high"), times=(50.0, 100.0), n_paths=400)
+    ex = c.exact
+    assert ex is not None and ex.resolved.all() and ex.failure == ""
+    np.testing.assert_allclose(ex.closure_rel_var[-1, 1:3], [-0.084, 0.077], atol=0.004)
+    assert np.max(np.abs(ex.mc_var_z)) < 4.5
+    table = exact_table([c])
+    assert "| paper-high | 100 |" in table and "not resolved" not in table

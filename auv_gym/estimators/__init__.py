@@ -25,43 +25,59 @@ Rerun recordings) and :mod:`auv_gym.estimators.timing` its UKF speed ratio.
 
 from __future__ import annotations
 
-from auv_gym.estimators.base import Estimator, Innovation, innovation_stats
-from auv_gym.estimators.bench import (
-    ESTIMATORS,
-    BenchmarkResult,
-    benchmark,
-    make_estimator,
-    metrics_table,
-    predictor_check,
-)
-from auv_gym.estimators.ekf import ContinuousDiscreteEKF
-from auv_gym.estimators.ensemble import SDEEnsembleKF
-from auv_gym.estimators.metrics import (
-    ConsistencyStats,
-    EstimatorMetrics,
-    PredictorCheck,
-    ReferenceScore,
-    chi2_bounds,
-    consistency,
-    evaluate,
-    nees,
-    predictor_vs_mc,
-    rmse,
-    versus_reference,
-)
-from auv_gym.estimators.particle import ParticleFilter
-from auv_gym.estimators.predictor import MomentPredictor
-from auv_gym.estimators.rbpf import RaoBlackwellizedPF
-from auv_gym.estimators.runner import (
-    EstimatorRuns,
-    FilterRun,
-    run_estimator,
-    run_filter,
-    run_open_loop,
-)
-from auv_gym.estimators.safety import repair_psd
-from auv_gym.estimators.truth import SCENARIOS, Scenario, TruthSet, scenario, simulate_truth
-from auv_gym.estimators.ukf import BatchedUKF, van_loan
+from typing import Any
+
+#: Every public name, imported from its module on first use (the modules load numba,
+#: filterpy and scipy): ``auv-gym --help`` and ``predict`` stay light.
+_LAZY = {
+    "BatchedUKF": "auv_gym.estimators.ukf",
+    "BenchmarkResult": "auv_gym.estimators.bench",
+    "ConsistencyStats": "auv_gym.estimators.metrics",
+    "ContinuousDiscreteEKF": "auv_gym.estimators.ekf",
+    "ESTIMATORS": "auv_gym.estimators.bench",
+    "Estimator": "auv_gym.estimators.base",
+    "EstimatorMetrics": "auv_gym.estimators.metrics",
+    "EstimatorRuns": "auv_gym.estimators.runner",
+    "FilterRun": "auv_gym.estimators.runner",
+    "Innovation": "auv_gym.estimators.base",
+    "MomentPredictor": "auv_gym.estimators.predictor",
+    "ParticleFilter": "auv_gym.estimators.particle",
+    "PredictorCheck": "auv_gym.estimators.metrics",
+    "RaoBlackwellizedPF": "auv_gym.estimators.rbpf",
+    "ReferenceScore": "auv_gym.estimators.metrics",
+    "SCENARIOS": "auv_gym.estimators.truth",
+    "SDEEnsembleKF": "auv_gym.estimators.ensemble",
+    "Scenario": "auv_gym.estimators.truth",
+    "TruthSet": "auv_gym.estimators.truth",
+    "benchmark": "auv_gym.estimators.bench",
+    "chi2_bounds": "auv_gym.estimators.metrics",
+    "consistency": "auv_gym.estimators.metrics",
+    "evaluate": "auv_gym.estimators.metrics",
+    "innovation_stats": "auv_gym.estimators.base",
+    "make_estimator": "auv_gym.estimators.bench",
+    "metrics_table": "auv_gym.estimators.bench",
+    "nees": "auv_gym.estimators.metrics",
+    "predictor_check": "auv_gym.estimators.bench",
+    "predictor_vs_mc": "auv_gym.estimators.metrics",
+    "repair_psd": "auv_gym.estimators.safety",
+    "rmse": "auv_gym.estimators.metrics",
+    "run_estimator": "auv_gym.estimators.runner",
+    "run_filter": "auv_gym.estimators.runner",
+    "run_open_loop": "auv_gym.estimators.runner",
+    "scenario": "auv_gym.estimators.truth",
+    "simulate_truth": "auv_gym.estimators.truth",
+    "van_loan": "auv_gym.estimators.ukf",
+    "versus_reference": "auv_gym.estimators.metrics",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ESTIMATORS",

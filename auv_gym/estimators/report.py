@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -134,13 +135,46 @@ class ScenarioReport:
 
 
 @dataclass(frozen=True)
+class ExactComparison:
+    """The closure (eq. 5) and Monte Carlo against the exact moments (SPEC §8).
+
+    Per output time the exact solver reached (``times``) and state: ``closure_rel_var``
+    = P_closure,ii / P_exact,ii - 1 (the closure's own error, free of sampling noise),
+    ``mc_var_z`` = (C_MC,ii - P_exact,ii) / SE with SE = P_exact,ii √(2/(M-1)) (≈ N(0,1)
+    if the Monte Carlo is right), ``exact_rel_error`` the solver's own error estimate
+    relative to the variance, and ``resolved`` where it is below 0.1% on every variance
+    (elsewhere the exact column is not to be trusted). ``failure`` says why the solver
+    stopped before the last time, if it did.
+    """
+
+    times: Array
+    closure_rel_var: Array
+    mc_var_z: Array
+    exact_rel_error: Array
+    resolved: npt.NDArray[np.bool_]
+    failure: str = ""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"times": self.times.tolist(), "closure_rel_var": self.closure_rel_var.tolist(),
+                "mc_var_z": self.mc_var_z.tolist(),
+                "exact_rel_error": self.exact_rel_error.tolist(),
+                "resolved": self.resolved.tolist(), "failure": self.failure}
+
+
+#: Largest relative error estimate of the exact solver for its column to count as resolved.
+EXACT_RESOLVED = 1e-3
+
+
+@dataclass(frozen=True)
 class ClosureReport:
-    """The predictor against Monte Carlo from a known initial state over a long horizon."""
+    """The predictor against Monte Carlo from a known initial state over a long horizon,
+    and both against the exact Fokker–Planck moments (``exact``; None if not computed)."""
 
     scenario: Scenario
     times: Array
     check: PredictorCheck
     dt: float
+    exact: ExactComparison | None = None
 
 
 def check_times_for(t_end: float) -> Array:
@@ -228,8 +262,9 @@ def run_scenario(sc: Scenario, estimators: Sequence[Any] | None = None,
 
 
 def run_closure(sc: Scenario, times: npt.ArrayLike = CLOSURE_TIMES, n_paths: int = 4000,
-                dt: float = 0.01, seed: int | None = 0) -> ClosureReport:
-    """The predictor (eq. 5) against Monte Carlo from the paper's known initial state.
+                dt: float = 0.01, seed: int | None = 0, exact: bool = True) -> ClosureReport:
+    """The predictor (eq. 5) against Monte Carlo from the paper's known initial state, and
+    (``exact``) both against the exact Fokker–Planck moments (:func:`exact_comparison`).
 
     The scenario's model and mean m0 (the paper's x0) with P0 = 0, as in the paper's
     section 4; ``n_paths`` sample paths at step ``dt`` (numba backend).
@@ -240,7 +275,32 @@ def run_closure(sc: Scenario, times: npt.ArrayLike = CLOSURE_TIMES, n_paths: int
     chk = predictor_check(sc, t, n_paths=n_paths, seed=seed, dt=dt,
                           P0=np.zeros((STATE_DIM, STATE_DIM)), backend="numba",
                           purpose="closure-check")
-    return ClosureReport(scenario=sc, times=t, check=chk, dt=float(dt))
+    return ClosureReport(scenario=sc, times=t, check=chk, dt=float(dt),
+                         exact=exact_comparison(sc, t, chk) if exact else None)
+
+
+def exact_comparison(sc: Scenario, times: Array, chk: PredictorCheck) -> ExactComparison:
+    """The closure and the Monte Carlo of ``chk`` against the exact moments (point start)."""
+    from auv_gym import fokker_planck
+    from auv_gym.moments import ClosureWarning, predict
+
+    m0 = np.asarray(sc.x0_mean, dtype=np.float64)
+    ex = fokker_planck.predict(sc.params, sc.noise, m0, sc.tau_array, times, grid_points=0,
+                               partial=True)
+    k = ex.times.size
+    var_x = np.diagonal(ex.cov, axis1=1, axis2=2)
+    with warnings.catch_warnings():  # the closure's error is what is measured here
+        warnings.simplefilter("ignore", ClosureWarning)
+        var_c = np.diagonal(predict(sc.params, sc.noise, m0, sc.tau_array, times).cov,
+                            axis1=1, axis2=2)[:k]
+    assert chk.rel_var_error is not None
+    var_mc = var_c * (1.0 + chk.rel_var_error[:k])
+    se = var_x * math.sqrt(2.0 / (chk.n_samples - 1))
+    rel_err = np.diagonal(ex.error_cov, axis1=1, axis2=2) / var_x
+    return ExactComparison(times=ex.times, closure_rel_var=var_c / var_x - 1.0,
+                           mc_var_z=(var_mc - var_x) / se, exact_rel_error=rel_err,
+                           resolved=np.all(rel_err < EXACT_RESOLVED, axis=1),
+                           failure=ex.failure)
 
 
 # ---------------------------------------------------------------------------------------
@@ -315,7 +375,8 @@ def predictor_check_rows(reports: Sequence[ScenarioReport]) -> list[dict[str, An
 def closure_rows(closures: Sequence[ClosureReport]) -> list[dict[str, Any]]:
     """The long-horizon closure checks (P0 = 0)."""
     return [{"scenario": c.scenario.name, "P0": "0 (known x0, the paper's section 4)",
-             "dt": c.dt, **_check_dict(c.check, c.times)} for c in closures]
+             "dt": c.dt, **_check_dict(c.check, c.times),
+             "exact": None if c.exact is None else c.exact.as_dict()} for c in closures]
 
 
 def results_document(reports: Sequence[ScenarioReport], closures: Sequence[ClosureReport],
@@ -393,6 +454,29 @@ def check_table(entries: Sequence[tuple[str, Array, PredictorCheck]]) -> str:
     return "\n".join(lines)
 
 
+def exact_table(closures: Sequence[ClosureReport]) -> str:
+    """Markdown table of :class:`ExactComparison` rows, a row per scenario and time."""
+    head = (["scenario", "t [s]"] + [f"closure P{i + 1}{i + 1}" for i in range(STATE_DIM)]
+            + ["max \\|MC − exact\\| / SE (state)", "exact solver's error"])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for c in closures:
+        ex = c.exact
+        assert ex is not None
+        for k, t in enumerate(ex.times):
+            z = np.abs(ex.mc_var_z[k])
+            j = int(np.argmax(z))
+            cells = ([c.scenario.name, f"{t:g}"]
+                     + [f"{100 * v:+.2f}%" for v in ex.closure_rel_var[k]]
+                     + [f"{z[j]:.1f} ({STATE_NAMES[j]})",
+                        f"{100 * np.max(ex.exact_rel_error[k]):.1e}%"
+                        + ("" if ex.resolved[k] else " (not resolved)")])
+            lines.append("| " + " | ".join(cells) + " |")
+        for t in c.times[ex.times.size:]:
+            lines.append("| " + " | ".join([c.scenario.name, f"{t:g}"] + ["–"] * STATE_DIM
+                                           + ["–", f"not reached ({ex.failure})"]) + " |")
+    return "\n".join(lines)
+
+
 def _speed_line(speed: Mapping[str, Any]) -> str:
     return (f"UKF predict on the {speed['scenario']} model ({speed['sigma_points']} sigma "
             f"points, {speed['dt_s']} s interval, {speed['clock']} clock, median of "
@@ -450,6 +534,15 @@ def markdown_report(reports: Sequence[ScenarioReport], closures: Sequence[Closur
                 "(in standard errors) and variance errors outgrow the sampling error "
                 f"(≈ {100 * math.sqrt(2 / m):.1f}% on a variance).", "",
                 check_table([(c.scenario.name, c.times, c.check) for c in closures]), ""]
+        exact = [c for c in closures if c.exact is not None]
+        if exact:
+            out += ["Against the exact moments of the Fokker–Planck equation (SPEC §8, "
+                    "`auv_gym.fokker_planck`; no sampling error): the closure's own "
+                    "variance error P_closure/P_exact − 1, and the Monte Carlo variance's "
+                    "distance from the exact one in standard errors (≈ N(0,1) if the "
+                    "Monte Carlo is right). \"not resolved\": the exact solver's own error "
+                    f"estimate passes {100 * EXACT_RESOLVED:g}% there.", "",
+                    exact_table(exact), ""]
     if speed is not None:
         out += ["### UKF predict speed", "", _speed_line(speed), ""]
     return "\n".join(out).rstrip() + "\n"
@@ -594,7 +687,8 @@ def write_report(out_dir: str | Path, reports: Sequence[ScenarioReport],
 
 
 __all__ = ["BENCH_SCENARIOS", "CLOSURE_SCENARIOS", "CLOSURE_TIMES", "HARD_SCENARIOS",
-           "OPEN_LOOP", "ROW_KEYS", "SCENARIO_ALIASES", "ClosureReport", "ExampleRun",
+           "OPEN_LOOP", "ROW_KEYS", "SCENARIO_ALIASES", "ClosureReport", "ExactComparison",
+           "ExampleRun",
            "ScenarioReport", "bench_scenario", "benchmark_table", "check_table",
            "markdown_report", "plot_scenario", "results_document", "row", "rows",
            "run_closure", "run_scenario", "write_recording", "write_report"]
