@@ -138,3 +138,25 @@ def test_console_script_entry(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert tuple(json.loads(proc.stdout)) == RESULT_KEYS
+
+
+def test_rerun_to_an_unwritable_place_is_refused_before_running(capsys):
+    """/proc looks writable to root (os.access) but nothing can be created there."""
+    rc, out, err = run_cli(["evaluate", "--policy", "zero", "--episodes", "2",
+                            "--rerun", "/proc/auv-gym-no-such-dir/x.rrd"], capsys)
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith("error: --rerun: cannot write")
+
+
+def test_a_failed_recording_keeps_the_printed_metrics(capsys, monkeypatch, tmp_path):
+    from auv_gym.cli import WriteFailed
+    from auv_gym.commands import evaluate as ev
+
+    def fail(*a, **k):
+        raise WriteFailed("--rerun: No space left on device")
+
+    monkeypatch.setattr(ev, "write_recording", fail)
+    rc, out, err = run_cli(["evaluate", "--policy", "zero", "--episodes", "2", "--json",
+                            "--rerun", str(tmp_path / "x.rrd")], capsys)
+    assert rc == 1 and set(json.loads(out)) == set(RESULT_KEYS)
+    assert err.count("\n") == 1 and "No space left" in err

@@ -49,7 +49,23 @@ def rerun_path(option: str, text: str | None) -> Path | None:
     check_creatable(option, text, path.parent)
     if path.exists() and not os.access(path, os.W_OK):
         raise UsageError(f"{option}: cannot overwrite {text!r} (not writable)")
+    _probe(option, text, path)
     return path
+
+
+def _probe(option: str, text: str, path: Path) -> None:
+    """Create the folder and a temporary file beside ``path`` now (then remove the file),
+    so a destination that only looks writable (a read-only mount, /proc, a full quota)
+    is refused before any work, not after it."""
+    import tempfile
+
+    try:
+        path.absolute().parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.absolute().parent,
+                                         prefix=f".{path.name}.", suffix=".probe"):
+            pass
+    except OSError as err:
+        raise UsageError(f"{option}: cannot write {text!r}: {err.strerror or err}") from None
 
 
 def display_grid(times: npt.ArrayLike, dt: float, max_points: int = DISPLAY_POINTS,

@@ -145,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
         env = keep_episodes(env, rerun_k)
     res = evaluate_policy(env, policy, episodes, seed, policy_name=args.policy)
     env.close()
+    _print_result(args, res, task, episodes, seed)  # before the recording: never lost
     if rerun is not None:
         from auv_gym.envs.single import obs_names
 
@@ -153,9 +154,14 @@ def run(args: argparse.Namespace) -> int:
                         f"auv-gym evaluate: {task}, {args.actuation}, {args.policy}, "
                         f"noise {args.noise}, obs {args.obs}",
                         obs_names(cfg), list(cfg.actuation.channels))
+    return 0
+
+
+def _print_result(args: argparse.Namespace, res: dict[str, Any], task: str, episodes: int,
+                  seed: int) -> None:
     if args.json:
         print_json(res)
-        return 0
+        return
     lo, hi = res["ci95"]
     print(f"{task}, actuation {args.actuation}, policy {args.policy}, noise {args.noise}, "
           f"obs {args.obs}, {episodes} episodes from seed {seed}")
@@ -169,7 +175,6 @@ def run(args: argparse.Namespace) -> int:
     ]
     for key, val in rows:
         print(f"  {key:<15} {val}")
-    return 0
 
 
 # ----- --rerun ------------------------------------------------------------------------------
