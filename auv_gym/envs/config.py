@@ -9,7 +9,6 @@ time: a bad value raises ``ValueError`` naming the argument, an unknown keyword
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from auv_gym import validation as V
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, vehicle_preset
 from auv_gym.envs.actuation import DEFAULT_THRUSTER_MAX, Actuation, make_actuation
 from auv_gym.envs.disturbances import OUDisturbance, as_disturbance
@@ -48,17 +48,11 @@ SCHEMES = {"em": SCHEME_EM, "sra": SCHEME_SRA}
 
 def _vector(name: str, value: npt.ArrayLike, *, lower: float | None, strict: bool,
             allow_scalar: bool = True) -> tuple[float, ...]:
-    """6 finite numbers (a scalar broadcast if allowed), bounded below; ValueError names it."""
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 6 numbers, got {value!r}") from None
-    if arr.ndim == 0 and allow_scalar:
-        arr = np.full(STATE_DIM, float(arr))
-    if arr.shape != (STATE_DIM,):
-        raise ValueError(f"{name} must be 6 numbers, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    """6 finite numbers (a scalar broadcast if allowed), bounded below; the shared checks of
+    :mod:`auv_gym.validation` (non-real input is an ``InputTypeError``), naming ``name``."""
+    if allow_scalar and np.ndim(value) == 0:
+        value = np.full(STATE_DIM, V.real(name, value))
+    arr = V.array(name, value, (STATE_DIM,))
     if lower is not None:
         bad = arr <= lower if strict else arr < lower
         if np.any(bad):
@@ -68,13 +62,7 @@ def _vector(name: str, value: npt.ArrayLike, *, lower: float | None, strict: boo
 
 
 def _positive(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-    return v
+    return V.positive(name, value)
 
 
 def _vehicle(value: Any) -> VehicleParams:
@@ -216,22 +204,13 @@ class EnvConfig:
     ) -> EnvConfig:
         veh = _vehicle(vehicle)
         model, noise_name = _noise(noise, gamma, noise_rel)
-        if scheme not in SCHEMES:
-            raise ValueError(f"scheme must be one of {sorted(SCHEMES)}, got {scheme!r}")
+        V.choice("scheme", scheme, sorted(SCHEMES))
         dt = _positive("control_dt", control_dt)
-        if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer):
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
-        if substeps < 1:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        substeps = V.integer("substeps", substeps, minimum=1)
         tmax = _vector("tau_max", tau_max, lower=0.0, strict=True)
         fmax = _positive("thruster_max", thruster_max)
         act = make_actuation(actuation, tmax, fmax)
-        try:
-            lam = float(action_weight)
-        except (TypeError, ValueError):
-            lam = math.nan
-        if isinstance(action_weight, bool) or not (math.isfinite(lam) and lam >= 0):
-            raise ValueError(f"action_weight must be finite and >= 0, got {action_weight!r}")
+        lam = V.positive("action_weight", action_weight, strict=False)
         vmax = _positive("max_speed", max_speed)
         wmax = _positive("max_angular_rate", max_angular_rate)
         corner_v, corner_w = task.box_corners_speed()
@@ -245,8 +224,7 @@ class EnvConfig:
             task.check_box()
         if x0 is not None:
             check_inside("x0", np.asarray(x0), vmax, wmax)
-        if obs_mode not in OBS_MODES:
-            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
+        V.choice("obs_mode", obs_mode, OBS_MODES)
         suite = SensorSuite() if sensors is None else sensors
         if not isinstance(suite, SensorSuite):
             raise ValueError(f"sensors must be an auv_gym.sensors.SensorSuite, "
