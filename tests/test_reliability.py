@@ -342,3 +342,16 @@ def test_predict_imports_nothing_heavy_and_gym_make_still_works() -> None:
                          timeout=300)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip().endswith("AUVStabilizeEnv")
+
+
+def test_feasible_but_absurd_requests_are_refused(capsys: pytest.CaptureFixture[str],
+                                                  tmp_path: Path) -> None:
+    """A million recorded sample paths fit in memory but not in a recording one can open;
+    a billion benchmark runs do not fit at all: both are one line, exit 2, before work."""
+    rc, out, err = _run(capsys, ["simulate", "--paths", "10", "--times", "0,1",
+                                 "--rerun", str(tmp_path / "a.rrd"), "--rerun-paths",
+                                 str(10**6)])
+    assert rc == 2 and out == "" and err.count("\n") == 1 and "at most 1000" in err, err
+    rc, out, err = _run(capsys, ["bench", "estimators", "--runs", str(10**9)])
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert "--runs" in err and "GiB" in err, err

@@ -253,6 +253,30 @@ class _Progress:
             self.bar.close()
 
 
+#: Bytes per run, time and state the benchmark keeps: the truth and every estimator's
+#: mean and covariance (6 + 6 + 36 float64), with a factor 2 for the readings and scores.
+_BYTES_PER_RUN_STEP = (6 + 6 + 36) * 8 * 2
+
+
+def _preflight(scenarios: list[Any], est_names: list[str], n_runs: int,
+               open_loop: Any) -> None:
+    """Refuse, before any work, a benchmark whose arrays cannot fit in the memory available
+    now (exit 2 with the estimate): truth runs and each estimator's beliefs at every time."""
+    from auv_gym.integrators import available_memory
+
+    need = 0
+    for sc in scenarios:
+        steps = round(sc.t_end / 0.02) + 1  # the finest reading schedule (50 Hz gyro)
+        runs = sum(1 if open_loop(e) else n_runs for e in est_names) + n_runs
+        need = max(need, runs * steps * _BYTES_PER_RUN_STEP)
+    avail = available_memory()
+    if need > avail:
+        raise UsageError(f"--runs: {n_runs} runs would need about {need / 2**30:.3g} GiB of "
+                         f"memory for the truth and the beliefs, more than the "
+                         f"{avail / 2**30:.3g} GiB available; use fewer runs, fewer "
+                         "estimators or a shorter --t-end")
+
+
 def run(args: argparse.Namespace) -> int:
     if args.bench != "estimators":  # pragma: no cover (argparse only offers estimators)
         raise UsageError(f"bench: unknown benchmark {args.bench!r}")
@@ -335,6 +359,7 @@ def run(args: argparse.Namespace) -> int:
 
     for name in est_names:  # plug-ins are imported (and checked) before any work
         resolve(name)
+    _preflight(scenarios, est_names, n_runs, open_loop)
     per_sc = sum(1 if open_loop(e) else n_runs for e in est_names)
     total = len(scenarios) * per_sc
     progress = _Progress(bool(args.progress or sys.stderr.isatty()), total)

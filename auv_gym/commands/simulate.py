@@ -113,6 +113,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+#: Most sample paths ``--rerun-paths`` draws (each is a line series of the recording).
+MAX_RERUN_PATHS = 1000
+
+
 def run(args: argparse.Namespace) -> int:
     from auv_gym.cli import UsageError, model_from_args, moments_table, print_json
     from auv_gym.commands._rerun import rerun_path
@@ -181,6 +185,9 @@ def preflight(model: dict[str, Any], args: argparse.Namespace, recording: bool,
         est = I.WorkEstimate(est.steps, est.path_steps + more.path_steps,
                              max(est.memory_bytes, more.memory_bytes),
                              est.seconds + more.seconds)
+    if recording and args.rerun_paths > MAX_RERUN_PATHS:
+        raise UsageError(f"--rerun-paths: at most {MAX_RERUN_PATHS} sample paths are drawn "
+                         f"in a recording (one line each), got {args.rerun_paths}")
     g = model["noise"].diag(model["tau"], model["params"])
     x0 = np.asarray(model["x0"]).reshape(1, 6)
     try:
