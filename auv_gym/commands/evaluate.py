@@ -25,6 +25,7 @@ opens them all. The metrics are unchanged: the recording only watches the episod
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 import numpy as np
@@ -154,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
                         f"auv-gym evaluate: {task}, {args.actuation}, {args.policy}, "
                         f"noise {args.noise}, obs {args.obs}",
                         obs_names(cfg), list(cfg.actuation.channels))
+        print(f"wrote {rerun}", file=sys.stderr)
     return 0
 
 
