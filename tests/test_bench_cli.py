@@ -144,8 +144,11 @@ def test_out_dir_has_table_json_plots_and_recordings(small):
     table = (out / "table.md").read_text()
     body = [ln for ln in table.splitlines() if ln.startswith("| paper-high | ")
             or ln.startswith("| gyro-only | ")]
-    # 6 benchmark rows, then 3 check rows (paper-high) and 1 closure row (paper-high).
-    assert len(body) == 6 + 3 + 1
+    # 6 benchmark rows, then 3 check rows (paper-high), 1 closure row (paper-high) and its
+    # row against the exact Fokker-Planck moments.
+    assert len(body) == 6 + 3 + 1 + 1
+    assert "Against the exact moments of the Fokker–Planck equation" in table
+    assert doc["closure_check"][0]["exact"]["resolved"] == [True]
     assert "UKF predict" in table and doc["settings"]["command"] in table
     for name in ("paper-high", "gyro-only"):
         for kind in ("rmse", "anees"):
