@@ -30,6 +30,7 @@ Liu–West kernel at a small ``jitter`` (mean and covariance kept).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -200,6 +201,20 @@ def sra1_substeps(X: Array, h: float, normals: Array, g: Array, f: Array,
                     + g[j] * sq * normals[s, i, j, 0]
 
 
+def check_particle_options(n_particles: Any, dt: Any, ess_resample: Any, ess_rescue: Any,
+                           jitter: Any) -> None:
+    """The options the particle filters share (ValueError naming the option)."""
+    if isinstance(n_particles, bool) or not isinstance(n_particles, int | np.integer) \
+            or n_particles < 10:
+        raise ValueError(f"n_particles must be an integer >= 10, got {n_particles!r}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be finite and > 0, got {dt}")
+    for nm, v in (("ess_resample", ess_resample), ("ess_rescue", ess_rescue),
+                  ("jitter", jitter)):
+        if not (math.isfinite(v) and 0 <= v < 1):
+            raise ValueError(f"{nm} must be in [0, 1), got {v}")
+
+
 class ParticleFilter(Estimator):
     """Particle filter with SDE-propagated particles (module docstring).
 
@@ -222,15 +237,7 @@ class ParticleFilter(Estimator):
                  ess_resample: float = 0.5, ess_rescue: float = 0.1, jitter: float = 0.1,
                  seed: int | None = 0, name: str = "pf") -> None:
         super().__init__(params, noise, tau)
-        if isinstance(n_particles, bool) or not isinstance(n_particles, int | np.integer) \
-                or n_particles < 10:
-            raise ValueError(f"n_particles must be an integer >= 10, got {n_particles!r}")
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be finite and > 0, got {dt}")
-        for nm, v in (("ess_resample", ess_resample), ("ess_rescue", ess_rescue),
-                      ("jitter", jitter)):
-            if not (math.isfinite(v) and 0 <= v < 1):
-                raise ValueError(f"{nm} must be in [0, 1), got {v}")
+        check_particle_options(n_particles, dt, ess_resample, ess_rescue, jitter)
         self.n = int(n_particles)
         self.sde_dt = float(dt)
         self.ess_resample = float(ess_resample)

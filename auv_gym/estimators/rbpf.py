@@ -43,6 +43,7 @@ from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
 from auv_gym.estimators.base import Estimator
 from auv_gym.estimators.particle import (
     _chol_psd,
+    check_particle_options,
     ess,
     gaussian_logpdf,
     liu_west_jitter,
@@ -177,15 +178,7 @@ class RaoBlackwellizedPF(Estimator):
                  ess_rescue: float = 0.1, jitter: float = 0.1, seed: int | None = 0,
                  name: str = "rbpf") -> None:
         super().__init__(params, noise, tau)
-        if isinstance(n_particles, bool) or not isinstance(n_particles, int | np.integer) \
-                or n_particles < 10:
-            raise ValueError(f"n_particles must be an integer >= 10, got {n_particles!r}")
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be finite and > 0, got {dt}")
-        for nm, v in (("ess_resample", ess_resample), ("ess_rescue", ess_rescue),
-                      ("jitter", jitter)):
-            if not (math.isfinite(v) and 0 <= v < 1):
-                raise ValueError(f"{nm} must be in [0, 1), got {v}")
+        check_particle_options(n_particles, dt, ess_resample, ess_rescue, jitter)
         self.n = int(n_particles)
         self.sub_dt = float(dt)
         self.ess_resample = float(ess_resample)
