@@ -160,3 +160,20 @@ def test_a_failed_recording_keeps_the_printed_metrics(capsys, monkeypatch, tmp_p
                             "--rerun", str(tmp_path / "x.rrd")], capsys)
     assert rc == 1 and set(json.loads(out)) == set(RESULT_KEYS)
     assert err.count("\n") == 1 and "No space left" in err
+
+
+def test_recording_layout_follows_the_actuation(capsys, tmp_path):
+    """With 8 thrusters the action panels show T1..T8, not the wrench's X..N (which the
+    recording does not hold)."""
+    from auv_gym.rerun_log import RecordingReader
+
+    path = tmp_path / "thr.rrd"
+    rc, _, err = run_cli(["evaluate", "--policy", "zero", "--episodes", "2", "--actuation",
+                          "thrusters", "--rerun", str(path)], capsys)
+    assert rc == 0, err
+    views = [v for v in RecordingReader(path).views()
+             if v["origin"].endswith("/action") and v["kind"] == "TimeSeries"]
+    assert views and all("$origin/X" not in v["contents"] for v in views), views
+    logged = {e.rsplit("/", 1)[-1] for e in RecordingReader(path).entity_paths()
+              if "/action/" in e}
+    assert {f"T{i}" for i in range(1, 9)} <= logged

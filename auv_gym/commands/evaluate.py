@@ -230,15 +230,19 @@ def keep_episodes(env: Any, k: int) -> Any:
     return KeepEpisodes()
 
 
-def episodes_blueprint(prefixes: list[str], names: list[str]) -> Any:
-    """One tab per episode, each the project's "episode" layout under its prefix."""
+def episodes_blueprint(prefixes: list[str], names: list[str],
+                       action_names: list[str] | None = None,
+                       obs_names: list[str] | None = None) -> Any:
+    """One tab per episode, each the project's "episode" layout under its prefix, with the
+    panels of the env's own action and observation components (e.g. 8 thrusters)."""
     import rerun.blueprint as rrb
 
     from auv_gym.rerun_log import TIMELINE_TIME, default_blueprint
 
     tabs = []
     for prefix, name in zip(prefixes, names, strict=True):
-        root = default_blueprint("episode", prefix=prefix).root_container
+        root = default_blueprint("episode", prefix=prefix, action_names=action_names,
+                                 obs_names=obs_names).root_container
         root.name = name
         tabs.append(root)
     return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=0), rrb.BlueprintPanel(state="collapsed"),
@@ -260,7 +264,8 @@ def write_recording(path: Any, buffers: list[Any], seed: int, name: str,
     prefixes = [f"episode-{k}" for k in range(len(buffers))]
     names = [f"episode {k} (seed {seed + k})" for k in range(len(buffers))]
     try:
-        with rl.Recording(path, blueprint=episodes_blueprint(prefixes, names),
+        with rl.Recording(path, blueprint=episodes_blueprint(prefixes, names, action_names,
+                                                             obs_names),
                           recording_name=name) as rec:
             for prefix, buf in zip(prefixes, buffers, strict=True):
                 extra = {} if action_names in (None, ["X", "Y", "Z", "K", "M", "N"]) \
