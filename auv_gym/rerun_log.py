@@ -66,6 +66,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import uuid
 import warnings
 import weakref
@@ -95,6 +96,8 @@ PARTIAL_SUFFIX = ".partial"
 #: Seconds a flush may wait for the file before the write counts as failed (a sink that
 #: failed, e.g. on a full disk, never drains).
 FLUSH_TIMEOUT_S = 120.0
+#: Longest wait for Rerun to write a file's footer and close it (see Recording._disconnect).
+DISCONNECT_TIMEOUT_S = 60.0
 _PARTIAL_RE = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}" + re.escape(PARTIAL_SUFFIX) + "$")
 
 
@@ -555,10 +558,34 @@ class Recording:
             self._flush()
         except RuntimeError as e:  # a sink that failed never drains
             failure = e
-        self.stream.disconnect()  # drops the file sink: writes the footer, closes the file
+        try:
+            self._disconnect()
+        except RuntimeError as e:
+            failure = failure or e
         self.closed = True
         if failure is not None:
             raise self._failed(failure)
+
+    def _disconnect(self) -> None:
+        """Drop the file sink (writes the footer, closes the file). A sink whose writes
+        failed (a full disk) can block Rerun's disconnect for ever: wait at most
+        :data:`DISCONNECT_TIMEOUT_S`, then give up (RuntimeError) and leave it behind."""
+        errors: list[BaseException] = []
+
+        def run() -> None:
+            try:
+                self.stream.disconnect()
+            except BaseException as e:  # re-raised in the caller's thread
+                errors.append(e)
+
+        th = threading.Thread(target=run, name="rerun-disconnect", daemon=True)
+        th.start()
+        th.join(DISCONNECT_TIMEOUT_S)
+        if th.is_alive():
+            raise RuntimeError(f"Rerun did not close the file within "
+                               f"{DISCONNECT_TIMEOUT_S:g} s")
+        if errors:
+            raise errors[0]
 
     def _check_complete(self) -> None:
         """Raise RecordingWriteError unless the file reads back whole, footer included."""

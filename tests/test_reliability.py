@@ -204,41 +204,35 @@ def test_rerun_outputs_say_where_they_went(capsys, tmp_path: Path) -> None:  # t
 
 
 # --- outputs never torn: recordings --------------------------------------------------------
-@pytest.fixture
-def file_size_limit():  # type: ignore[no-untyped-def]
-    """Set a file-size limit (RLIMIT_FSIZE: writes past it fail with EFBIG, as on a full
-    disk, without root or a tmpfs); restored afterwards."""
+# The End message of this recording carries a ~77 kB footer (manifest) after ~700 kB of
+# data: cut 30 kB is inside the footer, 200 kB inside the data. The limited run is a child
+# process (the limit and SIGXFSZ set in it alone, a timeout on it), so a writer that hung
+# on the full disk would fail this test instead of stopping the suite.
+@pytest.mark.parametrize("cut", [30_000, 200_000])
+def test_a_full_disk_is_exit_1_and_no_final_file(capsys, tmp_path, cut) -> None:  # type: ignore[no-untyped-def]
     resource = pytest.importorskip("resource", reason="RLIMIT_FSIZE needs a POSIX system")
     if not hasattr(signal, "SIGXFSZ"):
         pytest.skip("no SIGXFSZ on this platform")
-    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
-    old = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of a kill
-
-    def set_limit(n: int) -> None:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (n, hard))
-
-    try:
-        yield set_limit
-    finally:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
-        signal.signal(signal.SIGXFSZ, old)
-
-
-# The End message of this recording carries a ~77 kB footer (manifest) after ~700 kB of
-# data: cut 30 kB is inside the footer, 200 kB inside the data.
-@pytest.mark.parametrize("cut", [30_000, 200_000])
-def test_a_full_disk_is_exit_1_and_no_final_file(capsys, tmp_path, file_size_limit, cut) -> None:  # type: ignore[no-untyped-def]
     argv = ["predict", "--times", "0,5", "--json", "--rerun"]
     rc, _, _ = _run(capsys, [*argv, str(tmp_path / "full.rrd")])
+    assert rc == 0
     size = (tmp_path / "full.rrd").stat().st_size  # the whole file (±tens of bytes)
     dest = tmp_path / "cut.rrd"
-    file_size_limit(size - cut)
-    rc, out, err = _run(capsys, [*argv, str(dest)])
-    file_size_limit(2**62)
-    assert rc == 1 and err.count("\n") == 1 and err.startswith("error: --rerun: writing")
+    _, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+
+    def limit() -> None:  # in the child only
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of a kill
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size - cut, hard))
+
+    code = "import sys; from auv_gym.cli import main; sys.exit(main(sys.argv[1:]))"
+    res = subprocess.run([sys.executable, "-c", code, *argv, str(dest)], capture_output=True,
+                         text=True, timeout=240, preexec_fn=limit)
+    err = res.stderr
+    assert res.returncode == 1 and err.count("\n") == 1, err
+    assert err.startswith("error: --rerun: writing"), err
     assert "nothing was written under that name" in err
     assert not dest.exists()
-    assert out == ""  # the JSON is printed after the recording is written
+    assert res.stdout == ""  # the JSON is printed after the recording is written
 
 
 def test_a_torn_footer_is_caught_before_the_rename(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
