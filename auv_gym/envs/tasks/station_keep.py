@@ -42,6 +42,23 @@ def pose_linearization() -> tuple[Array, Array]:
     return A, E
 
 
+def pose_params(position_weight: Any, attitude_weight: Any, velocity_weight: Any,
+                rate_weight: Any, init_position_high: Any, init_attitude_high: Any,
+                init_state_high: Any, max_position_error: Any) -> dict[str, Any]:
+    """The checked parameters every pose task has (station keeping, tracking): error
+    weights, start box and failure distance; errors name the keyword."""
+    return {
+        "position_weight": positive("position_weight", position_weight, strict=False),
+        "attitude_weight": positive("attitude_weight", attitude_weight, strict=False),
+        "velocity_weight": positive("velocity_weight", velocity_weight, strict=False),
+        "rate_weight": positive("rate_weight", rate_weight, strict=False),
+        "init_position_high": vector("init_position_high", init_position_high, 3),
+        "init_attitude_high": vector("init_attitude_high", init_attitude_high, 3),
+        "init_state_high": vector("init_state_high", init_state_high, STATE_DIM),
+        "max_position_error": positive("max_position_error", max_position_error),
+    }
+
+
 class StationKeepTask(Task):
     """Hold p* and q* (see AUVStationKeepEnv's docstring)."""
 
@@ -65,14 +82,9 @@ class StationKeepTask(Task):
               init_state_high: Any = 0.1, max_position_error: Any = 10.0) -> StationKeepTask:
         return cls(
             target_position=vector("target_position", target_position, 3, lower=None),
-            position_weight=positive("position_weight", position_weight, strict=False),
-            attitude_weight=positive("attitude_weight", attitude_weight, strict=False),
-            velocity_weight=positive("velocity_weight", velocity_weight, strict=False),
-            rate_weight=positive("rate_weight", rate_weight, strict=False),
-            init_position_high=vector("init_position_high", init_position_high, 3),
-            init_attitude_high=vector("init_attitude_high", init_attitude_high, 3),
-            init_state_high=vector("init_state_high", init_state_high, STATE_DIM),
-            max_position_error=positive("max_position_error", max_position_error),
+            **pose_params(position_weight, attitude_weight, velocity_weight, rate_weight,
+                          init_position_high, init_attitude_high, init_state_high,
+                          max_position_error),
         )
 
     @property

@@ -31,10 +31,9 @@ from auv_gym.envs.tasks.base import (
     attitude_error,
     positive,
     rotate_inv,
-    vector,
     yaw_quaternion,
 )
-from auv_gym.envs.tasks.station_keep import POSE_STATE_NAMES, pose_linearization
+from auv_gym.envs.tasks.station_keep import POSE_STATE_NAMES, pose_linearization, pose_params
 
 PATHS = ("lemniscate", "helix")
 REF_NAMES = ("ref_vx", "ref_vy", "ref_vz", "ref_p", "ref_q", "ref_r",
@@ -70,14 +69,9 @@ class TrackTask(Task):
         return cls(
             path=path, path_speed=speed, path_size=positive("path_size", path_size),
             helix_climb=climb,
-            position_weight=positive("position_weight", position_weight, strict=False),
-            attitude_weight=positive("attitude_weight", attitude_weight, strict=False),
-            velocity_weight=positive("velocity_weight", velocity_weight, strict=False),
-            rate_weight=positive("rate_weight", rate_weight, strict=False),
-            init_position_high=vector("init_position_high", init_position_high, 3),
-            init_attitude_high=vector("init_attitude_high", init_attitude_high, 3),
-            init_state_high=vector("init_state_high", init_state_high, STATE_DIM),
-            max_position_error=positive("max_position_error", max_position_error),
+            **pose_params(position_weight, attitude_weight, velocity_weight, rate_weight,
+                          init_position_high, init_attitude_high, init_state_high,
+                          max_position_error),
         )
 
     @property
