@@ -9,6 +9,7 @@ could not be written, :class:`WriteFailed` (one line, exit status 1); Ctrl-C exi
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import os
@@ -226,6 +227,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _exit_now_if_a_sink_failed(status: int) -> None:
+    """End the process at once (no at-exit handlers) if a Rerun file sink failed: Rerun's
+    at-exit shutdown flushes every sink and can block for ever on a failed one (a full
+    disk hung a CI run). Everything this command writes is already flushed or staged
+    under a temporary name, so nothing is lost by skipping it."""
+    rerun_log = sys.modules.get("auv_gym.rerun_log")
+    if rerun_log is None or not rerun_log.sink_failed():
+        return
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(status)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         parser = build_parser()
@@ -240,6 +255,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except WriteFailed as e:
         print(f"error: {e}", file=sys.stderr)
+        _exit_now_if_a_sink_failed(1)
         return 1
     except BrokenPipeError:
         return 1

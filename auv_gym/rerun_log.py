@@ -98,7 +98,19 @@ PARTIAL_SUFFIX = ".partial"
 FLUSH_TIMEOUT_S = 120.0
 #: Longest wait for Rerun to write a file's footer and close it (see Recording._disconnect).
 DISCONNECT_TIMEOUT_S = 60.0
+#: Streams whose file sink failed (flush or close gave up). Rerun's at-exit shutdown
+#: flushes every sink and can block for ever on one of these (seen on CI after a full
+#: disk), so they are kept alive here and :func:`sink_failed` tells a process to end
+#: without that shutdown (the command line does: ``auv_gym.cli``).
+_FAILED_SINKS: list[Any] = []
 _PARTIAL_RE = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}" + re.escape(PARTIAL_SUFFIX) + "$")
+
+
+def sink_failed() -> bool:
+    """Whether a recording of this process had its file sink fail (disk full, I/O
+    error). Such a sink can make Rerun's at-exit shutdown block for ever: a process that
+    sees ``True`` should end with :func:`os._exit` once its outputs are flushed."""
+    return bool(_FAILED_SINKS)
 
 
 class RecordingWriteError(OSError):
@@ -524,6 +536,7 @@ class Recording:
             try:
                 self._flush()
             except RuntimeError as e:
+                _FAILED_SINKS.append(self.stream)
                 raise self._failed(e) from None
 
     def _flush(self) -> None:
@@ -564,6 +577,7 @@ class Recording:
             failure = failure or e
         self.closed = True
         if failure is not None:
+            _FAILED_SINKS.append(self.stream)  # never dropped: its drop would flush it
             raise self._failed(failure)
 
     def _disconnect(self) -> None:

@@ -226,13 +226,35 @@ def test_a_full_disk_is_exit_1_and_no_final_file(capsys, tmp_path, cut) -> None:
 
     code = "import sys; from auv_gym.cli import main; sys.exit(main(sys.argv[1:]))"
     res = subprocess.run([sys.executable, "-c", code, *argv, str(dest)], capture_output=True,
-                         text=True, timeout=240, preexec_fn=limit)
+                         text=True, timeout=120, preexec_fn=limit)
     err = res.stderr
     assert res.returncode == 1 and err.count("\n") == 1, err
     assert err.startswith("error: --rerun: writing"), err
     assert "nothing was written under that name" in err
     assert not dest.exists()
     assert res.stdout == ""  # the JSON is printed after the recording is written
+
+
+HUNG_AT_EXIT = """
+import atexit, sys, time
+from auv_gym import cli, rerun_log
+def dead_sink(self):
+    raise RuntimeError("the data did not reach the file (simulated dead sink)")
+rerun_log.Recording._flush = dead_sink
+atexit.register(time.sleep, 600)  # stands in for Rerun's shutdown blocking on the sink
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def test_a_failed_sink_ends_the_process_without_the_at_exit_shutdown(tmp_path: Path) -> None:
+    # Rerun's at-exit shutdown flushes every sink and once blocked for ever on the sink
+    # a full disk had killed (CI): the command line ends without it when a sink failed.
+    dest = tmp_path / "dead.rrd"
+    res = subprocess.run([sys.executable, "-c", HUNG_AT_EXIT, "predict", "--times", "0,1",
+                          "--rerun", str(dest)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 1, res.stderr
+    assert res.stderr.startswith("error: --rerun: writing") and res.stderr.count("\n") == 1
+    assert "simulated dead sink" in res.stderr and not dest.exists()
 
 
 def test_a_torn_footer_is_caught_before_the_rename(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
