@@ -1,6 +1,7 @@
-"""``auv-gym train``: train a stable-baselines3 agent on ``AUVStabilize-v0``.
+"""``auv-gym train``: train a stable-baselines3 agent on a task of the suite.
 
-    auv-gym train --algo sac|ppo [--timesteps N] [--seed S] [--noise NOISE] [--out DIR]
+    auv-gym train --algo sac|ppo [--task ID] [--obs state|sensors] [--randomize]
+                  [--timesteps N] [--seed S] [--noise NOISE] [--out DIR]
                   [--hyperparams FILE] [--eval-freq N] [--eval-episodes N] [--threads N]
                   [--no-progress] [--no-rerun]
 
@@ -22,13 +23,15 @@ from auv_gym.cli import UsageError, positive_int
 
 
 def add_parser(subparsers: Any) -> None:
-    from auv_gym.evaluation import NOISE_CHOICES
+    from auv_gym.envs.tasks import TASKS
+    from auv_gym.evaluation import ENV_ID, NOISE_CHOICES
 
     p = subparsers.add_parser(
         "train",
-        help="train a SAC or PPO agent (stable-baselines3) on AUVStabilize-v0",
-        description="Train a stable-baselines3 agent on AUVStabilize-v0 with the "
-                    "rl-zoo3 hyperparameters of auv_gym/rl/hyperparams/<algo>.yml, "
+        help="train a SAC or PPO agent (stable-baselines3) on a task (AUVStabilize-v0)",
+        description="Train a stable-baselines3 agent on a task of the suite (default "
+                    "AUVStabilize-v0) with the rl-zoo3 hyperparameters of "
+                    "auv_gym/rl/hyperparams/<algo>.yml (the task's entry), "
                     "periodic deterministic evaluation, and the best and last models "
                     "saved with their normalization statistics into --out (written "
                     "whole when the run has finished; a failed run keeps the previous "
@@ -36,6 +39,15 @@ def add_parser(subparsers: Any) -> None:
                     "imports that module: it is trusted like code.",
     )
     p.add_argument("--algo", required=True, metavar="sac|ppo", help="the algorithm")
+    p.add_argument("--task", default=ENV_ID, metavar="|".join(TASKS),
+                   help=f"the task (default {ENV_ID})")
+    p.add_argument("--obs", default="state", metavar="state|sensors",
+                   help="observation: the true state (default) or the sensor readings")
+    p.add_argument("--randomize", action="store_true",
+                   help="domain randomization while training (vehicle mass/inertia "
+                        "+-20%%, noise preset x [0.7, 1.4], an OU current half the time, "
+                        "initial box x [0.5, 1.5]; auv_gym.envs.randomize); evaluations "
+                        "stay on the nominal env of --noise")
     p.add_argument("--timesteps", default=None, metavar="N",
                    help="environment steps (default: n_timesteps of the YAML)")
     p.add_argument("--seed", default="0", metavar="S", help="seed of everything (default 0)")
@@ -68,6 +80,12 @@ def _nonneg_int(option: str, text: str | None) -> int | None:
 def _command_line(args: argparse.Namespace) -> str:
     """The command as parsed (what metadata.json records), options in a fixed order."""
     parts = ["auv-gym", "train", "--algo", args.algo]
+    if args.task != "AUVStabilize-v0":
+        parts += ["--task", args.task]
+    if args.obs != "state":
+        parts += ["--obs", args.obs]
+    if args.randomize:
+        parts.append("--randomize")
     for opt, val in (("--timesteps", args.timesteps), ("--seed", args.seed),
                      ("--noise", args.noise), ("--out", args.out),
                      ("--hyperparams", args.hyperparams), ("--eval-freq", args.eval_freq),
@@ -80,10 +98,15 @@ def _command_line(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from auv_gym.envs.tasks import TASKS
     from auv_gym.evaluation import NOISE_CHOICES
 
     if args.algo not in ("sac", "ppo"):
         raise UsageError(f"--algo: expected sac or ppo, got {args.algo!r}")
+    if args.task not in TASKS:
+        raise UsageError(f"--task: expected one of {', '.join(TASKS)}, got {args.task!r}")
+    if args.obs not in ("state", "sensors"):
+        raise UsageError(f"--obs: expected state or sensors, got {args.obs!r}")
     timesteps = None if args.timesteps is None else positive_int("--timesteps", args.timesteps)
     seed = positive_int("--seed", args.seed, minimum=0)
     if args.noise not in NOISE_CHOICES:
@@ -105,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     except ImportError as e:  # stable-baselines3 / torch missing
         raise UsageError(f"--algo: training needs the 'rl' extra ({e})") from None
     try:
-        hp = load_hyperparams(args.algo, path=args.hyperparams)
+        hp = load_hyperparams(args.algo, env_id=args.task, path=args.hyperparams)
     except ValueError as e:
         raise UsageError(f"--hyperparams: {str(e).removeprefix('hyperparams: ')}") from None
     command = _command_line(args)
@@ -113,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
         res = train(args.algo, timesteps=timesteps, seed=seed, noise=args.noise,
                     out=args.out, hyperparams=hp, eval_freq=eval_freq,
                     n_eval_episodes=eval_episodes, progress=not args.no_progress,
-                    log_curves=not args.no_rerun, torch_threads=threads, command=command)
+                    log_curves=not args.no_rerun, torch_threads=threads, command=command,
+                    task=args.task, obs=args.obs, randomize=args.randomize)
     except HyperparamsError as e:
         raise UsageError(f"--hyperparams: {str(e).removeprefix('hyperparams: ')}") from None
     except OutputError as e:

@@ -138,13 +138,27 @@ def package_versions() -> dict[str, str]:
 
 def make_vec_env(n_envs: int, seed: int, env_kwargs: dict[str, Any],
                  normalize: dict[str, Any] | None, gamma: float, training: bool = True,
-                 action_margin: float = 0.0) -> Any:
-    """The SB3 adapter over the native vector env, in VecMonitor (and VecNormalize)."""
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+                 action_margin: float = 0.0, env_id: str = ENV_ID,
+                 randomize: bool = False) -> Any:
+    """The SB3 adapter over the native vector env, in VecMonitor (and VecNormalize).
+
+    With ``randomize`` the rows are ``n_envs`` :class:`~auv_gym.envs.randomize.
+    DomainRandomizedEnv` in SB3's ``DummyVecEnv`` instead (each row draws its own vehicle,
+    noise, current and initial box at every episode; ``env_kwargs`` may then hold none of
+    the drawn keys, so the noise scenario's keywords are dropped)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     from auv_gym.envs.sb3 import AUVStabilizeSB3VecEnv
 
-    base = widen_actions(AUVStabilizeSB3VecEnv(n_envs, seed=seed, **env_kwargs), action_margin)
+    if randomize:
+        from auv_gym.envs.randomize import DRAWN_KEYS, DomainRandomizedEnv
+
+        fixed = {k: v for k, v in env_kwargs.items() if k not in DRAWN_KEYS}
+        inner: Any = DummyVecEnv([lambda: DomainRandomizedEnv(env_id, **fixed)] * n_envs)
+        inner.seed(seed)
+    else:
+        inner = AUVStabilizeSB3VecEnv(n_envs, seed=seed, env_id=env_id, **env_kwargs)
+    base = widen_actions(inner, action_margin)
     venv: Any = VecMonitor(base)
     if normalize is not None:
         kw = {"norm_obs": True, "norm_reward": False, "gamma": gamma, **normalize}
@@ -338,8 +352,11 @@ def train(
     log_curves: bool = True,
     torch_threads: int = 1,
     command: str | None = None,
+    task: str = ENV_ID,
+    obs: str = "state",
+    randomize: bool = False,
 ) -> TrainResult:
-    """Train ``algo`` on AUVStabilize-v0 and write the run into ``out`` (staged).
+    """Train ``algo`` on a task of the suite and write the run into ``out`` (staged).
 
     Args:
         algo: ``"sac"`` or ``"ppo"``.
@@ -358,6 +375,13 @@ def train(
         log_curves: write the learning curves to ``out/train.rrd``.
         torch_threads: ``torch.set_num_threads`` for the run.
         command: the command line recorded in metadata.json.
+        task: the env id (a key of :data:`auv_gym.envs.tasks.TASKS`); the hyperparameter
+            file's entry of that id is used.
+        obs: ``"state"`` or ``"sensors"`` (the env's ``obs_mode``).
+        randomize: train under domain randomization (:mod:`auv_gym.envs.randomize`:
+            vehicle ±20 %, noise preset and scale, OU current, initial box; ``noise`` is
+            then not used for training); the evaluations stay on the nominal env of
+            ``noise``.
 
     Returns:
         A :class:`TrainResult`.
@@ -381,8 +405,17 @@ def train(
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     seed = check_int("seed", seed, 0)
     torch_threads = check_int("torch_threads", torch_threads, 1)
+    from auv_gym.envs.tasks import TASKS
+
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; known: {', '.join(TASKS)}")
+    if obs not in ("state", "sensors"):
+        raise ValueError(f"obs must be 'state' or 'sensors', got {obs!r}")
     env_kwargs = env_kwargs_for_noise(noise)
-    hp = dict(hyperparams) if hyperparams is not None else load_hyperparams(algo)
+    if obs != "state":
+        env_kwargs["obs_mode"] = obs
+    hp = (dict(hyperparams) if hyperparams is not None
+          else load_hyperparams(algo, env_id=task))
     hp.update(overrides or {})
     if timesteps is not None:
         hp["n_timesteps"] = timesteps
@@ -406,12 +439,13 @@ def train(
     set_random_seed(seed)
     random.seed(seed)
     train_env = make_vec_env(n_envs, seed, env_kwargs, normalize, gamma, training=True,
-                             action_margin=margin)
+                             action_margin=margin, env_id=task, randomize=randomize)
     env_box = spaces.Box(-1.0, 1.0, shape=train_env.action_space.shape, dtype=np.float32)
     eval_env = None
     if freq > 0:
         eval_env = make_vec_env(min(n_eval, 10), seed + EVAL_SEED_OFFSET, env_kwargs,
-                                normalize, gamma, training=False, action_margin=margin)
+                                normalize, gamma, training=False, action_margin=margin,
+                                env_id=task)
     cls = SAC if algo == "sac" else PPO
     curves = None
     try:
@@ -441,6 +475,14 @@ def train(
                 _fold_saved(stage / "best_model.zip", cls, margin, env_box)
             meta = _metadata(stage, algo, noise, env_kwargs, seed, model, total, n_envs, hp,
                              normalize, freq, n_eval, info["command"], torch_threads, wall)
+            meta["env_id"], meta["obs"] = task, obs
+            if randomize:
+                from dataclasses import asdict
+
+                from auv_gym.envs.randomize import Ranges
+
+                meta["randomization"] = {k: (list(v) if isinstance(v, tuple) else v)
+                                         for k, v in asdict(Ranges()).items()}
             (stage / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n")
     finally:
         if curves is not None:
