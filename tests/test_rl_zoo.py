@@ -1,7 +1,7 @@
 """rl-zoo3 (the ``clients`` extra) trains and replays the env from a shipped YAML file.
 
 Driven as its users do: ``python -m rl_zoo3.train ... --conf-file`` on the shipped
-``sac_centered.yml`` (no project helper in between), then ``python -m rl_zoo3.enjoy`` on
+``sac.yml``, the default of ``auv-gym train`` (no project helper in between), then ``python -m rl_zoo3.enjoy`` on
 its output, then the project's loader on rl-zoo3's layout (``<env>/vecnormalize.pkl``,
 named by ``<env>/config.yml``). The run is tiny (2,000 steps, a 16-unit net): it checks
 that the files are real rl-zoo3 files, not learning.
@@ -21,7 +21,7 @@ import pytest
 pytest.importorskip("rl_zoo3", reason="rl-zoo3 is in the 'clients' extra (make install)")
 
 ROOT = Path(__file__).resolve().parents[1]
-CONF = ROOT / "auv_gym" / "rl" / "hyperparams" / "sac_centered.yml"
+CONF = ROOT / "auv_gym" / "rl" / "hyperparams" / "sac.yml"
 ZOO = ["--algo", "sac", "--env", "AUVStabilize-v0", "--gym-packages", "auv_gym"]
 
 

@@ -1,6 +1,6 @@
-# SAC hyperparameters: a real rl-zoo3 file (python -m rl_zoo3.train --algo sac
-# --env AUVStabilize-v0 --gym-packages auv_gym --conf-file THIS), also read by
-# `auv-gym train --algo sac` (auv_gym.rl.hparams: parsed, never evaluated).
+# SAC hyperparameters, the default of `auv-gym train --algo sac`: a real rl-zoo3 file
+# (python -m rl_zoo3.train --algo sac --env AUVStabilize-v0 --gym-packages auv_gym
+# --conf-file THIS), read by auv-gym through auv_gym.rl.hparams (parsed, never evaluated).
 # The env id's entry holds rl-zoo3's keys: n_timesteps, policy (an SB3 alias or
 # module.Class: naming a module imports it), n_envs, normalize, policy_kwargs, schedules
 # 'lin_<initial value>'; everything else goes to stable_baselines3.SAC(...).
@@ -8,10 +8,15 @@
 # id's entry): eval_freq and n_eval_episodes (its EvalCallback; rl-zoo3 has --eval-freq and
 # --eval-episodes) and action_margin (the agent trains on the action box widened by this
 # fraction, the env clipping to [-1, 1]; the saved model acts in the env's box through
-# GainSACPolicy's action_gain = 1 + margin). Run C of auv_gym/rl/TUNING.md.
-AUVStabilize-v0:
-  n_timesteps: 80000
-  policy: auv_gym.rl.sb3_policies.GainSACPolicy
+# GainSACPolicy's action_gain = 1 + margin).
+# AUVStabilize-v0: run G of auv_gym/rl/TUNING.md: run E's zero-at-rest actor
+# (CenteredSACPolicy) for 24k steps instead of 80k (the learning rate decays 3x faster;
+# the gradient steps are what costs, see TUNING.md), Adam fused, evaluations every 2000
+# steps (the best one is kept). The other tasks take the same settings with the plain
+# actor (their rest action is not zero: a current or a moving reference); not tuned.
+AUVStabilize-v0: &sac_default
+  n_timesteps: 24000
+  policy: auv_gym.rl.sb3_policies.CenteredSACPolicy
   n_envs: 4
   normalize: "dict(norm_obs=True, norm_reward=False)"
   learning_rate: lin_0.001
@@ -23,9 +28,23 @@ AUVStabilize-v0:
   train_freq: 1
   gradient_steps: 2
   ent_coef: auto
-  policy_kwargs: "dict(net_arch=[128, 128])"
+  policy_kwargs: "dict(net_arch=[128, 128], optimizer_kwargs={'fused': True})"
+AUVStationKeep-v0:
+  <<: *sac_default
+  n_timesteps: 80000
+  policy: auv_gym.rl.sb3_policies.GainSACPolicy
+AUVTrack-v0:
+  <<: *sac_default
+  n_timesteps: 80000
+  policy: auv_gym.rl.sb3_policies.GainSACPolicy
 auv-gym:
-  AUVStabilize-v0:
-    eval_freq: 5000
+  AUVStabilize-v0: &sac_run
+    eval_freq: 2000
     n_eval_episodes: 20
     action_margin: 0.1
+  AUVStationKeep-v0:
+    <<: *sac_run
+    eval_freq: 5000
+  AUVTrack-v0:
+    <<: *sac_run
+    eval_freq: 5000

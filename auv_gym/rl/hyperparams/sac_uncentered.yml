@@ -1,0 +1,32 @@
+# SAC hyperparameters: a real rl-zoo3 file (python -m rl_zoo3.train --algo sac
+# --env AUVStabilize-v0 --gym-packages auv_gym --conf-file THIS), also read by
+# `auv-gym train --algo sac` (auv_gym.rl.hparams: parsed, never evaluated).
+# The env id's entry holds rl-zoo3's keys: n_timesteps, policy (an SB3 alias or
+# module.Class: naming a module imports it), n_envs, normalize, policy_kwargs, schedules
+# 'lin_<initial value>'; everything else goes to stable_baselines3.SAC(...).
+# The 'auv-gym' section holds what only `auv-gym train` uses (rl-zoo3 reads only the env
+# id's entry): eval_freq and n_eval_episodes (its EvalCallback; rl-zoo3 has --eval-freq and
+# --eval-episodes) and action_margin (the agent trains on the action box widened by this
+# fraction, the env clipping to [-1, 1]; the saved model acts in the env's box through
+# GainSACPolicy's action_gain = 1 + margin). Run C of auv_gym/rl/TUNING.md (the default
+# until 2026-12-15; use: auv-gym train --algo sac --hyperparams THIS).
+AUVStabilize-v0:
+  n_timesteps: 80000
+  policy: auv_gym.rl.sb3_policies.GainSACPolicy
+  n_envs: 4
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  learning_rate: lin_0.001
+  buffer_size: 300000
+  learning_starts: 2000
+  batch_size: 256
+  tau: 0.01
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 2
+  ent_coef: auto
+  policy_kwargs: "dict(net_arch=[128, 128])"
+auv-gym:
+  AUVStabilize-v0:
+    eval_freq: 5000
+    n_eval_episodes: 20
+    action_margin: 0.1
