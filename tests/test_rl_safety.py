@@ -23,7 +23,7 @@ import torch
 
 import auv_gym  # noqa: F401  (registers the env)
 from auv_gym.cli import main
-from auv_gym.rl.evaluate_table import DEFAULT_AGENTS
+from auv_gym.rl.evaluate_table import DEFAULT_AGENTS, MODELS_DIR
 from auv_gym.rl.policy import (
     MissingNormalizationWarning,
     describe_models,
@@ -205,7 +205,15 @@ def test_statistics_file_checks(tmp_path: Path):
         load_vecnormalize(other)
 
 
-@pytest.mark.parametrize("name", sorted(DEFAULT_AGENTS))
+SHIPPED_MODELS = sorted(MODELS_DIR.glob("*.zip"))
+
+
+def test_every_shipped_model_is_tested():
+    assert {p.name for p in DEFAULT_AGENTS.values()} <= {p.name for p in SHIPPED_MODELS}
+    assert len(SHIPPED_MODELS) >= 4  # sac, ppo, sac-fp, sac robust
+
+
+@pytest.mark.parametrize("name", [p.name for p in SHIPPED_MODELS])
 def test_shipped_models_load_with_plain_sb3_and_act_inside_the_box(name: str):
     """``SAC.load(path, env=env)`` / ``PPO.load`` with ``VecNormalize.load`` (SB3's own
     way, no project helper): the spaces match the env's, every predicted action lies in
@@ -213,7 +221,7 @@ def test_shipped_models_load_with_plain_sb3_and_act_inside_the_box(name: str):
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    path = DEFAULT_AGENTS[name]
+    path = MODELS_DIR / name
     cls = PPO if "ppo" in path.name else SAC
     venv = VecNormalize.load(str(path.with_name(path.stem + "_vecnormalize.pkl")),
                              DummyVecEnv([lambda: gym.make("AUVStabilize-v0")]))
