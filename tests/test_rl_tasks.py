@@ -65,9 +65,16 @@ def test_short_learn_per_algorithm_and_task(tmp_path: Path, algo: str, env_id: s
     _plain_load_acts_in_box(res.last_model, env_id, algo)
 
 
-def test_domain_randomized_training_records_its_ranges(tmp_path: Path) -> None:
-    res = train("sac", seed=2, out=tmp_path / "run", hyperparams=TINY["sac"],
-                progress=False, log_curves=False, randomize=True)
+def test_domain_randomized_training_is_reproducible_and_records_its_ranges(
+        tmp_path: Path) -> None:
+    import torch
+
+    runs = [train("sac", seed=2, out=tmp_path / f"run{k}", hyperparams=TINY["sac"],
+                  progress=False, log_curves=False, randomize=True) for k in range(2)]
+    a, b = (r.model.policy.state_dict() for r in runs)
+    for k in a:  # same seed, same draws, same weights (bitwise)
+        assert torch.equal(a[k], b[k]), k
+    res = runs[0]
     meta = json.loads((res.out / "metadata.json").read_text())
     assert meta["randomization"]["mass_scale"] == [0.8, 1.2]
     env = res.model.get_env()

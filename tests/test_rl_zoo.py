@@ -3,9 +3,8 @@
 Driven as its users do: ``python -m rl_zoo3.train ... --conf-file`` on the shipped
 ``sac.yml``, the default of ``auv-gym train`` (no project helper in between), then
 ``python -m rl_zoo3.enjoy`` on its output, then the project's loader on rl-zoo3's layout
-(``<env>/vecnormalize.pkl``,
-named by ``<env>/config.yml``). The run is tiny (2,000 steps, a 16-unit net): it checks
-that the files are real rl-zoo3 files, not learning.
+(``<env>/vecnormalize.pkl``, named by ``<env>/config.yml``). The run is tiny (2,000 steps,
+a 16-unit net): it checks that the files are real rl-zoo3 files, not learning.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 # SAC with the zero-at-rest actor (auv_gym.rl.sb3_policies.CenteredSACPolicy: the
-# deterministic action is exactly 0 at x = 0); otherwise as sac.yml. Run E of
+# deterministic action is exactly 0 at x = 0); otherwise as sac_uncentered.yml. Run E of
 # auv_gym/rl/TUNING.md, the shipped sac_auvstabilize.zip. Use: auv-gym train --algo sac
 # --hyperparams auv_gym/rl/hyperparams/sac_centered.yml
 # SAC hyperparameters: a real rl-zoo3 file (python -m rl_zoo3.train --algo sac
