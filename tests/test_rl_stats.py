@@ -93,6 +93,9 @@ def test_probability_of_improvement_matches_the_normal_difference() -> None:
 def test_normalized_score_is_the_cost_ratio() -> None:
     np.testing.assert_allclose(S.normalized_score([-2.0, -4.0, -1.0], [-1.0, -3.0]),
                                [1.0, 0.5, 2.0])
+    ref = np.random.default_rng(5).uniform(-3.0, -0.5, size=100)
+    assert S.normalized_score(ref.mean(), ref) == pytest.approx(1.0)  # a ratio of means
+    assert S.normalized_score(ref, ref).mean() > 1.05  # per-episode ratios: Jensen's bias
     with pytest.raises(ValueError, match="negative"):
         S.normalized_score([-1.0, 0.0], [-1.0])
     with pytest.raises(ValueError, match="finite"):

@@ -188,6 +188,11 @@ def normalized_score(returns: npt.ArrayLike, reference_returns: npt.ArrayLike) -
     controller's): the reference's mean cost divided by each episode's cost, where cost
     = -return. 1 = as good as the reference, 2 = half its cost, 0.5 = twice its cost.
 
+    Pass each training run's *mean* return over its evaluation episodes (shape
+    ``(n_seeds,)``), a ratio of means: averaging per-episode ratios instead is biased
+    upward (Jensen: E[1/C] > 1/E[C] for a random cost C; the reference scored against
+    itself that way comes out well above 1 when its costs vary).
+
     Raises:
         ValueError: a return is not finite or not negative (a cost must be > 0).
     """
