@@ -532,9 +532,17 @@ def _advance_numpy(x: Array, tau: Array, g: Array, n: int, dt: float, hlast: flo
     return x
 
 
-def _run(pb: _Problem, record: bool, progress: bool) -> tuple[Array, Array, Array]:
-    runner = _run_numba if pb.backend == "numba" else _run_numpy
-    mean, m2, out = runner(pb, record, progress)
+def _run(pb: _Problem, record: bool, progress: bool, executor: object = "local",
+         ) -> tuple[Array, Array, Array]:
+    from auv_gym import executors
+
+    if executors.resolve(executor) is executors.LOCAL:
+        runner = _run_numba if pb.backend == "numba" else _run_numpy
+        mean, m2, out = runner(pb, record, progress)
+    else:
+        from auv_gym import mc_distributed
+
+        mean, m2, out = mc_distributed.run(pb, record, progress, executor)
     if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(m2))):
         raise FloatingPointError(
             f"the simulation diverged (non-finite states) with dt = {pb.dt}; "
@@ -554,6 +562,7 @@ def simulate(
     seed: int | None = None,
     backend: str = "numba",
     progress: bool = False,
+    executor: object = "local",
 ) -> SimulationResult:
     """Monte Carlo mean and covariance of the SDE (eq. 3) at the output times.
 
@@ -579,6 +588,9 @@ def simulate(
         backend: ``"numba"`` (fused parallel kernel) or ``"numpy"`` (reference steps).
             The two use different generators: same statistics, not the same numbers.
         progress: show a tqdm bar on stderr.
+        executor: where the chunks run (:mod:`auv_gym.executors`): ``"local"``, a
+            ``concurrent.futures.Executor`` or Ray; the result is bitwise the same
+            (:mod:`auv_gym.mc_distributed`).
 
     Returns:
         A :class:`SimulationResult`.
@@ -588,7 +600,7 @@ def simulate(
         FloatingPointError: the paths became non-finite (dt far too large).
     """
     pb = _problem(params, noise, x0, tau, times, n_paths, dt, scheme, seed, backend, 2)
-    mean, m2, _ = _run(pb, record=False, progress=progress)
+    mean, m2, _ = _run(pb, record=False, progress=progress, executor=executor)
     cov = m2 / (pb.n_paths - 1)
     cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
     return SimulationResult(times=pb.times, mean=mean, cov=cov, paths=pb.n_paths, dt=pb.dt,
@@ -606,6 +618,7 @@ def sample_paths(
     scheme: str = "em",
     seed: int | None = None,
     backend: str = "numba",
+    executor: object = "local",
 ) -> Array:
     """States of ``n_paths`` sample paths at the output times, shape (T, n_paths, 6).
 
@@ -614,7 +627,7 @@ def sample_paths(
     few paths (figures, tests). Arguments as in :func:`simulate`; ``n_paths`` >= 1.
     """
     pb = _problem(params, noise, x0, tau, times, n_paths, dt, scheme, seed, backend, 1)
-    _, _, out = _run(pb, record=True, progress=False)
+    _, _, out = _run(pb, record=True, progress=False, executor=executor)
     if not np.all(np.isfinite(out)):
         raise FloatingPointError(f"the simulation diverged (non-finite states) with dt = "
                                  f"{pb.dt}; reduce dt or the size of x0 / tau")

@@ -6,6 +6,9 @@ and unbiased covariance at the requested times (streamed: paths are never stored
 ``--paths`` must be at least 2: the unbiased covariance of a single path is undefined
 (0/0), and the SPEC's JSON keys leave no room for a null.
 
+``--ray [ADDRESS]`` runs the chunks of paths as Ray tasks (:mod:`auv_gym.mc_distributed`):
+the printed numbers are bitwise those of the local run.
+
 Before any work (:func:`preflight`): step counts past 10¹⁵, arrays beyond the memory
 available and runs estimated over 24 h are refused (exit 2, with the estimate), and so is
 a step too large for the state's rates (a milder excess is a warning); Ctrl-C exits 130.
@@ -99,6 +102,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--progress", action="store_true",
                    help="progress bar on stderr (default: when stderr is a terminal or the "
                         "run is estimated to take over 30 s)")
+    from auv_gym.commands._executor import add_ray_option
+
+    add_ray_option(g, "the chunks of paths")
     p.add_argument("--json", action="store_true",
                    help='print one JSON object {"times": [..], "mean": [[6]..], '
                         '"cov": [[[6]x6]..], "paths": N} instead of a table')
@@ -127,13 +133,16 @@ def run(args: argparse.Namespace) -> int:
     model = model_from_args(args)
     times, paths, dt, seed = args.times, args.paths, args.dt, args.seed
     est = preflight(model, args, rerun is not None)
+    from auv_gym.commands._executor import executor_from_args
+
+    executor = executor_from_args(args)
     progress = bool(args.progress or sys.stderr.isatty() or est.seconds > ANNOUNCE_S)
     try:
         with warnings.catch_warnings():  # preflight has said it already
             warnings.simplefilter("ignore", NumericalWarning)
             res = simulate(model["params"], model["noise"], model["x0"], model["tau"],
                            times, paths, dt=dt, scheme=args.scheme, seed=seed,
-                           backend=args.backend, progress=progress)
+                           backend=args.backend, progress=progress, executor=executor)
     except FloatingPointError as e:
         raise UsageError(f"--dt: {e}") from None
     if rerun is not None:

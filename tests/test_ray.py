@@ -1,0 +1,123 @@
+"""Ray as an executor, on a local Ray instance with 2 CPUs started once for this module.
+
+Oracles: the local run of the same call (bitwise: mean, covariance, benchmark rows,
+evaluation metrics), the operating system (a worker process really killed with SIGKILL),
+and the command line's contract (one line, exit status 2)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+ray = pytest.importorskip("ray")
+psutil = pytest.importorskip("psutil")
+
+from auv_gym import cli, executors  # noqa: E402
+from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0  # noqa: E402
+from auv_gym.integrators import NUMBA_CHUNK, NUMPY_CHUNK, NumericalWarning, simulate  # noqa: E402
+from auv_gym.noise import AdditiveNoise  # noqa: E402
+
+NOISE = AdditiveNoise((0.04, 0.02, 0.04, 0.01, 0.01, 0.008))
+
+
+@pytest.fixture(scope="module")
+def local_ray():  # type: ignore[no-untyped-def]
+    started = not ray.is_initialized()
+    if started:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+                 configure_logging=False, object_store_memory=200 * 2**20)
+    yield ray
+    if started:
+        ray.shutdown()
+
+
+def _kw(n: int, backend: str = "numba", **extra: object) -> dict:
+    return {"params": PAPER_VEHICLE, "noise": NOISE, "x0": PAPER_X0, "tau": np.zeros(6),
+            "times": [0.0, 0.5, 2.0], "n_paths": n, "dt": 0.01, "seed": 5,
+            "backend": backend, **extra}
+
+
+def _same(a, b) -> None:  # type: ignore[no-untyped-def]
+    np.testing.assert_array_equal(a.mean, b.mean)
+    np.testing.assert_array_equal(a.cov, b.cov)
+
+
+def test_ray_gives_the_local_monte_carlo_bitwise_with_one_or_two_workers(local_ray,
+                                                                          ) -> None:
+    n = 9 * NUMBA_CHUNK + 19
+    ref = simulate(**_kw(n))
+    one = executors.RayExecutor(cpus_per_task=2)  # 2 CPUs each: one task at a time
+    two = executors.RayExecutor()  # 1 CPU each: two at a time
+    assert (one.workers, two.workers) == (1, 2)
+    _same(ref, simulate(executor=one, **_kw(n)))
+    _same(ref, simulate(executor=two, **_kw(n)))
+    _same(ref, simulate(executor="ray", **_kw(n)))
+    m = NUMPY_CHUNK + 1
+    _same(simulate(**_kw(m, "numpy")), simulate(executor=two, **_kw(m, "numpy")))
+
+
+def test_a_killed_worker_is_retried_and_the_result_is_unchanged(local_ray) -> None:
+    """A worker process running a Monte Carlo task is SIGKILLed; Ray runs the task again
+    elsewhere and the merged statistics are still bitwise the local run's."""
+    kw = _kw(16 * NUMBA_CHUNK, times=[10.0, 40.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NumericalWarning)
+        ref = simulate(**kw)
+        box: dict[str, object] = {}
+
+        def run() -> None:
+            try:
+                box["res"] = simulate(executor=executors.RayExecutor(max_retries=3), **kw)
+            except BaseException as e:  # reported by the test below
+                box["err"] = e
+
+        th = threading.Thread(target=run)
+        th.start()
+        killed = None
+        deadline = time.monotonic() + 60
+        while killed is None and th.is_alive() and time.monotonic() < deadline:
+            for p in psutil.process_iter(["cmdline"]):
+                cmd = p.info["cmdline"] or []
+                if cmd and cmd[0].startswith("ray::_ray_call"):
+                    os.kill(p.pid, signal.SIGKILL)
+                    killed = p.pid
+                    break
+            time.sleep(0.005)
+        th.join(120)
+    assert killed is not None, "no worker was caught running a task"
+    assert not psutil.pid_exists(killed) or psutil.Process(killed).status() == "zombie"
+    assert "err" not in box, box.get("err")
+    _same(ref, box["res"])
+
+
+def _cli(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    rc = cli.main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_simulate_ray_prints_the_local_json(local_ray, capsys) -> None:  # type: ignore[no-untyped-def]
+    argv = ["simulate", "--paths", str(3 * NUMBA_CHUNK + 1), "--times", "0.5,1",
+            "--seed", "3", "--json"]
+    rc, local, _ = _cli(capsys, *argv)
+    assert rc == 0
+    rc, remote, err = _cli(capsys, *argv, "--ray")
+    assert rc == 0, err
+    assert json.loads(remote) == json.loads(local)
+
+
+@pytest.mark.parametrize("address", ["ray://127.0.0.1:9", "127.0.0.1:9"])
+def test_an_unreachable_address_is_one_line_exit_2(local_ray, capsys, address) -> None:  # type: ignore[no-untyped-def]
+    rc, out, err = _cli(capsys, "simulate", "--paths", "4", "--times", "1", "--ray",
+                        address)
+    assert rc == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "--ray" in lines[0] and "127.0.0.1:9" in lines[0]
+    assert "cannot reach" in lines[0]
