@@ -124,8 +124,55 @@ def make_env(task: str = ENV_ID, actuation: str = "wrench", obs: str = "state",
                     **kwargs)
 
 
+def build_env_policy(task: str, actuation: str, obs: str, noise: str,
+                     policy: str) -> tuple[Any, Policy]:
+    """(:func:`make_env`, :func:`load_policy`): the ``build`` of :func:`evaluate_policy`
+    for an executor's workers (use with ``functools.partial``)."""
+    env = make_env(task, actuation, obs, noise)
+    return env, load_policy(policy, env)
+
+
+def run_episode(env: Any, policy: Policy, seed: int) -> tuple[float, float, bool, list[float]]:
+    """One episode from ``env.reset(seed=seed)``: (return, control energy, terminated,
+    the task's weighted error after each step) — a pure function of (env, policy, seed)."""
+    cfg = env.unwrapped.config
+    task = cfg.task
+    dt = cfg.control_dt
+    reset = getattr(policy, "reset", None)
+    errors: list[float] = []
+    obs, info = env.reset(seed=seed)
+    if reset is not None:
+        reset()
+    ret, energy = 0.0, 0.0
+    terminated = truncated = False
+    while not (terminated or truncated):
+        action = policy.select_action(obs, info)
+        obs, reward, terminated, truncated, info = env.step(action)
+        ret += float(reward)
+        pose = np.concatenate([info["position_ned"], info["quaternion"]])[None]
+        errors.append(float(task.cost(info["state"][None], pose,
+                                      np.array([info["time"]]))[0]))
+        tau = info["tau"]
+        energy += float(tau @ tau) * dt
+    return ret, energy, bool(terminated), errors
+
+
+def _episodes(shared: tuple[bytes | None, Any], seeds: list[int]) -> list[Any]:
+    """Episodes ``seeds`` on a copy of the env and policy of their own (an executor's
+    task; threads must not share one env): ``build()``, or the pickled pair."""
+    import pickle
+
+    pair, build = shared
+    env, policy = build() if build is not None else pickle.loads(pair)  # type: ignore[arg-type]
+    try:
+        return [run_episode(env, policy, k) for k in seeds]
+    finally:
+        env.close()
+
+
 def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
-                    policy_name: str = "") -> dict[str, Any]:
+                    policy_name: str = "", executor: object = "local",
+                    build: Any = None) -> dict[str, Any]:
     """Run ``episodes`` episodes (seeds seed, seed+1, …) and compute the metrics.
 
     Args:
@@ -135,6 +182,12 @@ def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
         episodes: N >= 2.
         seed: seed of the first episode.
         policy_name: reported as ``"policy"``.
+        executor: where the episodes run (:mod:`auv_gym.executors`): groups of episodes
+            as tasks, each on its own copy of env and policy (or ``build()``'s); the
+            metrics are bitwise the local run's (episode k depends on its seed only).
+        build: a picklable ``() -> (env, policy)`` the workers call instead of receiving
+            copies (for policies that cannot be pickled, e.g. a saved SB3 model):
+            ``functools.partial(build_env_policy, task, actuation, obs, noise, policy)``.
 
     Returns:
         A dict with :data:`RESULT_KEYS` (JSON-ready Python floats).
@@ -143,30 +196,30 @@ def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
 
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 2:
         raise ValueError(f"episodes must be an integer >= 2 (ci95 needs two), got {episodes}")
-    cfg = env.unwrapped.config
-    task = cfg.task
-    dt = cfg.control_dt
-    reset = getattr(policy, "reset", None)
+    from auv_gym import executors
+
+    seeds = list(range(seed, seed + episodes))
+    runner = executors.resolve(executor)
+    if runner is executors.LOCAL:
+        results = [run_episode(env, policy, k) for k in seeds]
+    else:
+        size = max(1, -(-episodes // (4 * runner.workers)))
+        groups = [seeds[i:i + size] for i in range(0, episodes, size)]
+        import pickle
+
+        # pickled once here (deepcopy cannot copy numba's dispatchers, and pickling them
+        # from several threads at once races in numba)
+        pair = None if build is not None else pickle.dumps((env, policy))
+        results = [r for group in executors.ordered_map(
+            runner, _episodes, groups, shared=(pair, build)) for r in group]
     returns, energies = [], []
     failures = 0
     sq_err_sum, n_steps = 0.0, 0
-    for k in range(episodes):
-        obs, info = env.reset(seed=seed + k)
-        if reset is not None:
-            reset()
-        ret, energy = 0.0, 0.0
-        terminated = truncated = False
-        while not (terminated or truncated):
-            action = policy.select_action(obs, info)
-            obs, reward, terminated, truncated, info = env.step(action)
-            ret += float(reward)
-            pose = np.concatenate([info["position_ned"], info["quaternion"]])[None]
-            sq_err_sum += float(task.cost(info["state"][None], pose,
-                                          np.array([info["time"]]))[0])
-            n_steps += 1
-            tau = info["tau"]
-            energy += float(tau @ tau) * dt
-        failures += bool(terminated)
+    for ret, energy, terminated, errors in results:  # in episode order
+        for e in errors:
+            sq_err_sum += e
+        n_steps += len(errors)
+        failures += terminated
         returns.append(ret)
         energies.append(energy)
     r = np.asarray(returns)

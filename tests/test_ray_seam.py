@@ -97,3 +97,82 @@ def test_executors_that_cannot_work_are_refused_with_the_reason() -> None:
         simulate(executor=4, **_kw(4, "numba"))
     with pytest.raises(executors.ExecutorError, match="not an address"):
         executors._probe("ray://nowhere")
+
+
+def _without_wall_times(d: dict) -> dict:
+    return {k: (_without_wall_times(v) if isinstance(v, dict) else v)
+            for k, v in d.items() if "wall" not in k}
+
+
+def test_benchmark_rows_on_a_pool_are_the_local_rows() -> None:
+    """Each estimator's row (stochastic EnKF included) on a worker thread: every number
+    but the measured step times is the local run's."""
+    from auv_gym.estimators.bench import benchmark
+    from auv_gym.estimators.report import bench_scenario
+
+    sc = bench_scenario("paper-high").replace(t_end=0.6)
+    kw = {"estimators": ["ekf1", "enkf", "predictor"], "n_runs": 2, "seed": 4}
+    ref = benchmark(sc, **kw).as_dict(full=True)
+    with cf.ThreadPoolExecutor(2) as pool:
+        got = benchmark(sc, executor=pool, **kw).as_dict(full=True)
+    assert list(got["estimators"]) == ["ekf1", "enkf", "predictor"]
+    assert _without_wall_times(got) == _without_wall_times(ref)
+
+
+@pytest.mark.parametrize(("policy", "obs", "noise"), [("lqr", "state", "paper-high"),
+                                                      ("lqg", "sensors", "correlated")])
+def test_evaluation_on_a_pool_is_the_local_evaluation(policy: str, obs: str,
+                                                      noise: str) -> None:
+    """Episodes in groups on worker threads, each group on its own copy of env and policy
+    (episode k depends on its seed alone): the same metrics to the bit."""
+    from auv_gym.evaluation import evaluate_policy, load_policy, make_env
+
+    env = make_env("AUVStabilize-v0", "wrench", obs, noise, max_episode_steps=40)
+    pol = load_policy(policy, env)
+    ref = evaluate_policy(env, pol, 5, 3, policy_name=policy)
+    with cf.ThreadPoolExecutor(2) as pool:
+        got = evaluate_policy(env, pol, 5, 3, policy_name=policy, executor=pool)
+    assert got == ref
+
+
+PPO_TINY = {"n_timesteps": 128, "policy": "MlpPolicy", "n_envs": 2,
+            "normalize": {"norm_obs": True, "norm_reward": True}, "eval_freq": 0,
+            "n_steps": 32, "batch_size": 64, "n_epochs": 1,
+            "policy_kwargs": {"net_arch": [8], "activation_fn": "tanh"}}
+
+
+def tiny_sweep_settings():  # type: ignore[no-untyped-def]
+    from auv_gym.sweep import SweepSettings
+
+    return SweepSettings(eval_episodes=2, hyperparams={"ppo": PPO_TINY})
+
+
+def test_sweep_writes_train_outputs_scores_statistics_and_resumes(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """One trial: the train folder, its score against the best classical controller
+    (rl.stats), the summary; run again, nothing is trained again and the summary is the
+    same."""
+    import json
+
+    from auv_gym.rl.stats import normalized_score
+    from auv_gym.sweep import run_sweep
+
+    out = tmp_path / "sweep"
+    first = run_sweep(["ppo"], ["AUVStabilize-v0"], [0], out, tiny_sweep_settings())
+    trial = out / "AUVStabilize-v0" / "ppo-0"
+    for name in ("last_model.zip", "metadata.json"):
+        assert (trial / name).is_file()
+    score = json.loads((out / "AUVStabilize-v0" / "ppo-0.json").read_text())
+    ref = json.loads((out / "AUVStabilize-v0" / "reference.json").read_text())
+    best = max(ref["returns"], key=lambda k: np.mean(ref["returns"][k]))
+    assert first["reference"]["AUVStabilize-v0"] == best
+    assert "lqg" in ref["skipped"]  # needs sensors: said, not silently dropped
+    want = normalized_score(score["returns"], ref["returns"][best])
+    np.testing.assert_array_equal(first["scores"]["ppo"]["AUVStabilize-v0"], [want])
+    assert first["trials"] == {"total": 1, "run": 1, "reused": 0}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["statistics"]["methods"]["ppo"]["runs"] == {"AUVStabilize-v0": 1}
+    stamp = (trial / "metadata.json").stat().st_mtime_ns
+    again = run_sweep(["ppo"], ["AUVStabilize-v0"], [0], out, tiny_sweep_settings())
+    assert again["trials"] == {"total": 1, "run": 0, "reused": 1}
+    assert (trial / "metadata.json").stat().st_mtime_ns == stamp
+    assert again["statistics"] == first["statistics"]

@@ -129,6 +129,9 @@ def add_parser(subparsers: Any) -> None:
                    help="also write table.md, results.json, PNG plots and one .rrd per "
                         "scenario to DIR (staged: DIR is replaced whole on success, never "
                         "left half-written)")
+    from auv_gym.commands._executor import add_ray_option
+
+    add_ray_option(e, "each estimator's row of each scenario")
     e.add_argument("--progress", action="store_true",
                    help="progress bar on stderr even when it is not a terminal")
     e.set_defaults(run=run)
@@ -360,6 +363,9 @@ def run(args: argparse.Namespace) -> int:
     for name in est_names:  # plug-ins are imported (and checked) before any work
         resolve(name)
     _preflight(scenarios, est_names, n_runs, open_loop)
+    from auv_gym.commands._executor import executor_from_args
+
+    executor = executor_from_args(args)
     per_sc = sum(1 if open_loop(e) else n_runs for e in est_names)
     total = len(scenarios) * per_sc
     progress = _Progress(bool(args.progress or sys.stderr.isatty()), total)
@@ -376,7 +382,7 @@ def run(args: argparse.Namespace) -> int:
             rep = rp.run_scenario(sc, est_names, n_runs=n_runs, seed=seed, options=options,
                                   check_times=check_times, mc_paths=max(mc_paths, 2),
                                   mc_dt=mc_dt, on_run=progress, t_min=t_min,
-                                  reference_particles=ref_particles)
+                                  reference_particles=ref_particles, executor=executor)
             checked.add(key)
             reports.append(rep)
         progress.describe("closure check")

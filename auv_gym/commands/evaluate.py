@@ -102,6 +102,10 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--obs", default="state", metavar="state|sensors",
                    help="observation mode of the env (default state)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    from auv_gym.commands._executor import add_ray_option
+
+    add_ray_option(p, "groups of episodes (each worker builds the env and loads the policy "
+                      "itself; not with --rerun)")
     from auv_gym.commands._rerun import add_rerun_option
 
     add_rerun_option(p, "the first --rerun-episodes episodes (one tab each)")
@@ -119,6 +123,7 @@ def _int(option: str, text: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     from auv_gym.evaluation import make_env
+    from auv_gym.executors import LOCAL
 
     tasks, actuations, _ = _registries()
     episodes = positive_int("--episodes", args.episodes, minimum=2)
@@ -137,6 +142,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--actuation: expected one of {', '.join(actuations)}, "
                          f"got {args.actuation!r}")
     rerun, rerun_k = _rerun_args(args, episodes)
+    if rerun is not None and args.ray is not None:
+        raise UsageError("--ray: cannot be combined with --rerun (the recording is made of "
+                         "the episodes run in this process)")
     env = make_env(task, args.actuation, args.obs, args.noise)
     try:
         policy = load_policy(args.policy, env)
@@ -144,7 +152,19 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--policy: {e}") from None
     if rerun is not None:
         env = keep_episodes(env, rerun_k)
-    res = evaluate_policy(env, policy, episodes, seed, policy_name=args.policy)
+    from auv_gym.commands._executor import executor_from_args
+
+    executor = executor_from_args(args)
+    build = None
+    if executor is not LOCAL:
+        import functools
+
+        from auv_gym.evaluation import build_env_policy
+
+        build = functools.partial(build_env_policy, task, args.actuation, args.obs,
+                                  args.noise, args.policy)
+    res = evaluate_policy(env, policy, episodes, seed, policy_name=args.policy,
+                          executor=executor, build=build)
     env.close()
     _print_result(args, res, task, episodes, seed)  # before the recording: never lost
     if rerun is not None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -89,6 +89,36 @@ def run_resolved(res: Resolved, sc: Scenario, truth: TruthSet, options: dict[str
     return runs
 
 
+def run_rows(resolved: Sequence[Resolved], sc: Scenario, truth: TruthSet,
+             options: dict[str, dict[str, Any]], seed: int | None,
+             sensors: SensorSuite | None = None,
+             on_run: Callable[[], object] | None = None, executor: object = "local",
+             ) -> Iterator[EstimatorRuns]:
+    """:func:`run_resolved` for each estimator (a row of the table), in order, on
+    ``executor`` (:mod:`auv_gym.executors`): one task per row, each a pure function of
+    (scenario, truth, options, seed), so every number but the measured step times is
+    bitwise the local run's. Off this process, ``on_run`` is called after each row."""
+    from auv_gym import executors
+
+    if executors.resolve(executor) is executors.LOCAL:
+        for res in resolved:
+            yield run_resolved(res, sc, truth, dict(options.get(res.name, {})), seed,
+                               sensors=sensors, on_run=on_run)
+        return
+    rows = [(res, dict(options.get(res.name, {}))) for res in resolved]
+    for (res, _), runs in zip(rows, executors.ordered_map(
+            executor, _row, rows, shared=(sc, truth, seed, sensors)), strict=True):
+        if on_run is not None:
+            for _ in range(1 if res.spec.open_loop else truth.n_runs):
+                on_run()
+        yield runs
+
+
+def _row(shared: tuple[Any, ...], row: tuple[Resolved, dict[str, Any]]) -> EstimatorRuns:
+    sc, truth, seed, sensors = shared
+    return run_resolved(row[0], sc, truth, row[1], seed, sensors=sensors)
+
+
 def reference_runs(sc: Scenario, truth: TruthSet, n_particles: int, seed: int | None,
                    sensors: SensorSuite | None = None) -> EstimatorRuns:
     """The reference posterior: the RBPF with ``n_particles`` (exact as they grow), on its
@@ -149,7 +179,8 @@ def prepare_truth(sc: Scenario, estimators: Sequence[Any], n_runs: int, seed: in
 def benchmark(sc: Scenario, estimators: Sequence[Any] | None = None, n_runs: int = 20,
               seed: int | None = 0, options: dict[str, dict[str, Any]] | None = None,
               sensors: SensorSuite | None = None, truth: TruthSet | None = None,
-              t_min: float | None = None, reference_particles: int = 0) -> BenchmarkResult:
+              t_min: float | None = None, reference_particles: int = 0,
+              executor: object = "local") -> BenchmarkResult:
     """Run the estimators on the same ``n_runs`` truth runs of ``sc``.
 
     Args:
@@ -168,6 +199,7 @@ def benchmark(sc: Scenario, estimators: Sequence[Any] | None = None, n_runs: int
             readings (:func:`~auv_gym.estimators.truth.default_t_min`).
         reference_particles: if > 0, also run the reference posterior (the RBPF with
             this many particles) and score every estimator against it.
+        executor: where the estimators' rows run (:func:`run_rows`); same numbers.
     """
     if estimators is None:
         estimators = default_names()
@@ -178,8 +210,8 @@ def benchmark(sc: Scenario, estimators: Sequence[Any] | None = None, n_runs: int
     opts = options or {}
     out: dict[str, EstimatorMetrics] = {}
     all_runs: dict[str, EstimatorRuns] = {}
-    for res in resolved:
-        runs = run_resolved(res, sc, truth, opts.get(res.name, {}), seed, sensors=sensors)
+    for res, runs in zip(resolved, run_rows(resolved, sc, truth, opts, seed, sensors,
+                                            executor=executor), strict=True):
         all_runs[res.name] = runs
         out[res.name] = evaluate(runs, truth, t_min=t_min)
     ref: dict[str, ReferenceScore] = {}

@@ -40,7 +40,7 @@ from auv_gym.estimators.bench import (
     predictor_check,
     prepare_truth,
     reference_runs,
-    run_resolved,
+    run_rows,
 )
 from auv_gym.estimators.metrics import (
     EstimatorMetrics,
@@ -194,7 +194,8 @@ def run_scenario(sc: Scenario, estimators: Sequence[Any] | None = None,
                  check_times: npt.ArrayLike | None = None, mc_paths: int = 4000,
                  mc_dt: float = 0.01, truth: TruthSet | None = None,
                  on_run: Callable[[], object] | None = None, t_min: float | None = None,
-                 reference_particles: int = 0) -> ScenarioReport:
+                 reference_particles: int = 0, executor: object = "local",
+                 ) -> ScenarioReport:
     """Run the estimators on the same ``n_runs`` truth runs of ``sc`` and keep what the
     report needs.
 
@@ -214,6 +215,8 @@ def run_scenario(sc: Scenario, estimators: Sequence[Any] | None = None,
             readings, :func:`~auv_gym.estimators.truth.default_t_min`).
         reference_particles: > 0: run the reference posterior (RBPF with this many
             particles) and score every estimator against it.
+        executor: where the estimators' rows run
+            (:func:`~auv_gym.estimators.bench.run_rows`); the same numbers.
 
     Returns:
         The :class:`ScenarioReport` (its ``result`` is what
@@ -231,9 +234,8 @@ def run_scenario(sc: Scenario, estimators: Sequence[Any] | None = None,
     ex: dict[str, dict[str, Any]] = {}
     all_runs: dict[str, EstimatorRuns] = {}
     t0 = time.perf_counter()
-    for res in resolved:
-        runs = run_resolved(res, sc, truth, dict(opts.get(res.name, {})), seed,
-                            on_run=on_run)
+    for res, runs in zip(resolved, run_rows(resolved, sc, truth, dict(opts), seed,
+                                            on_run=on_run, executor=executor), strict=True):
         all_runs[res.name] = runs
         metrics[res.name] = evaluate(runs, truth, t_min=t_min)
         rmse_t[res.name] = np.sqrt(np.mean((runs.x - truth.states) ** 2, axis=0))
