@@ -24,7 +24,7 @@ from auv_gym import validation as V
 
 #: Subcommand modules under auv_gym.commands, in --help order.
 COMMANDS = ("predict", "simulate", "derive", "paper", "view", "evaluate", "train", "bench",
-            "closure_map")
+            "closure_map", "sweep")
 
 
 class UsageError(Exception):

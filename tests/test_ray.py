@@ -121,3 +121,61 @@ def test_an_unreachable_address_is_one_line_exit_2(local_ray, capsys, address) -
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "--ray" in lines[0] and "127.0.0.1:9" in lines[0]
     assert "cannot reach" in lines[0]
+
+
+def _without_wall_times(d: dict) -> dict:
+    return {k: (_without_wall_times(v) if isinstance(v, dict) else v)
+            for k, v in d.items() if "wall" not in k}
+
+
+def test_benchmark_rows_on_ray_are_the_local_rows(local_ray) -> None:  # type: ignore[no-untyped-def]
+    from auv_gym.estimators.bench import benchmark
+    from auv_gym.estimators.report import bench_scenario
+
+    sc = bench_scenario("dvl-gaps").replace(t_end=1.5)
+    kw = {"estimators": ["ekf2", "pf", "predictor"], "n_runs": 2, "seed": 9,
+          "options": {"pf": {"n_particles": 50}}}
+    ref = benchmark(sc, **kw).as_dict(full=True)
+    got = benchmark(sc, executor="ray", **kw).as_dict(full=True)
+    assert _without_wall_times(got) == _without_wall_times(ref)
+
+
+def test_evaluate_ray_prints_the_local_metrics(local_ray, capsys) -> None:  # type: ignore[no-untyped-def]
+    argv = ["evaluate", "--policy", "lqr", "--episodes", "3", "--seed", "2", "--json"]
+    rc, local, err = _cli(capsys, *argv)
+    assert rc == 0, err
+    rc, remote, err = _cli(capsys, *argv, "--ray")
+    assert rc == 0, err
+    assert json.loads(remote) == json.loads(local)
+    rc, _, err = _cli(capsys, *argv, "--ray", "--rerun", "x.rrd")
+    assert rc == 2 and "--ray" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_sweep_trial_on_ray_is_the_local_trial_and_resumes(local_ray, capsys, tmp_path,  # type: ignore[no-untyped-def]
+                                                          ) -> None:
+    """A trial trained in a Ray worker; its files removed as after an interruption;
+    the sweep run again here trains only that trial and gets the same returns."""
+    import yaml
+    from test_ray_seam import tiny_sweep_settings
+
+    from auv_gym.rl.train import ENV_ID
+    from auv_gym.sweep import run_sweep
+
+    st = tiny_sweep_settings()
+    hp = tmp_path / "ppo.yml"
+    hp.write_text(yaml.safe_dump({ENV_ID: st.hyperparams["ppo"]}))
+    out = tmp_path / "sweep"
+    rc, printed, err = _cli(capsys, "sweep", "--algos", "ppo", "--seeds", "0", "--out",
+                            str(out), "--eval-episodes", "2", "--hyperparams",
+                            f"ppo={hp}", "--ray")
+    assert rc == 0, err
+    assert "1 run now" in printed and "IQM" in printed
+    score = out / ENV_ID / "ppo-0.json"
+    remote = json.loads(score.read_text())
+    summary = json.loads((out / "summary.json").read_text())
+    score.unlink()
+    again = run_sweep(["ppo"], [ENV_ID], [0], out, st)
+    assert again["trials"] == {"total": 1, "run": 1, "reused": 0}
+    assert json.loads(score.read_text())["returns"] == remote["returns"]
+    assert again["statistics"] == summary["statistics"]
