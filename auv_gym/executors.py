@@ -80,6 +80,7 @@ class RayExecutor:
         num_cpus: CPUs of a *local* instance started here (default: all of this machine).
         max_retries: times a task whose worker died is run again (identical result).
         cpus_per_task: CPUs each task reserves; numba in the task uses that many threads.
+        max_workers: at most this many tasks in flight (default: as many as fit).
         ship_code: send this ``auv_gym`` package to the cluster's workers (Ray's
             ``runtime_env={"py_modules": ...}``) when connecting to a cluster by address,
             so the cluster needs only the dependencies, not this checkout.
@@ -91,7 +92,7 @@ class RayExecutor:
 
     def __init__(self, address: str | None = None, *, num_cpus: int | None = None,
                  max_retries: int = 3, cpus_per_task: float = 1.0,
-                 ship_code: bool = True) -> None:
+                 ship_code: bool = True, max_workers: int | None = None) -> None:
         if address is not None and not isinstance(address, str):
             raise ExecutorError(f"executor: a Ray address is a string, got {address!r}")
         if int(max_retries) != max_retries or max_retries < 0:
@@ -103,6 +104,9 @@ class RayExecutor:
         self.max_retries = int(max_retries)
         self.cpus_per_task = float(cpus_per_task)
         self.ship_code = ship_code
+        if max_workers is not None and (int(max_workers) != max_workers or max_workers < 1):
+            raise ExecutorError(f"max_workers must be an integer >= 1, got {max_workers!r}")
+        self.max_workers = None if max_workers is None else int(max_workers)
         self._owned = False
         self._remote: dict[int, Any] = {}
 
@@ -113,7 +117,8 @@ class RayExecutor:
     def workers(self) -> int:
         """Tasks that can run at once (the cluster's CPUs / cpus_per_task)."""
         ray = self.start()
-        return max(1, int(ray.cluster_resources().get("CPU", 1) // self.cpus_per_task))
+        fit = max(1, int(ray.cluster_resources().get("CPU", 1) // self.cpus_per_task))
+        return fit if self.max_workers is None else min(fit, self.max_workers)
 
     def start(self) -> Any:
         """Connect (or start a local instance); returns the ``ray`` module."""
@@ -162,6 +167,8 @@ class RayExecutor:
              window: int) -> Iterator[Any]:
         ray = self.start()
         task = self._task(ray)
+        if self.max_workers is not None:
+            window = min(window, self.max_workers)
         ref = ray.put(shared)
         threads = max(1, int(self.cpus_per_task))
         pending: collections.deque[Any] = collections.deque()

@@ -33,7 +33,6 @@ from auv_gym.dynamics import STATE_DIM, Array
 from auv_gym.integrators import (
     NUMBA_CHUNK,
     NUMPY_CHUNK,
-    WORK_PER_CALL,
     _advance_numpy,
     _Problem,
     _progress_bar,
@@ -42,6 +41,9 @@ from auv_gym.integrators import (
 
 #: Units per worker aimed at (load balance against per-task overhead).
 UNITS_PER_WORKER = 4
+#: Most path-steps per unit: about 1-2 s for one thread, so that a driver scheduling a
+#: few hundred tasks a second keeps a hundred workers busy (scripts/bench_scaling.py).
+UNIT_WORK = 2**26
 
 
 def _kernel_args(pb: _Problem) -> tuple[Array, Array, Array, int]:
@@ -146,12 +148,12 @@ def merge_chunk(na: int, mean: Array, m2: Array, nb: int, mb: Array, m2b: Array)
 
 
 def plan_units(n_chunks: int, steps: int, workers: int) -> list[tuple[int, int]]:
-    """Ranges of chunks, each about :data:`auv_gym.integrators.WORK_PER_CALL` path-steps
-    at most and :data:`UNITS_PER_WORKER` per worker at least. Any split gives the same
-    numbers; this one only trades per-task overhead against load balance."""
+    """Ranges of chunks, each :data:`UNIT_WORK` path-steps at most and
+    :data:`UNITS_PER_WORKER` per worker at least. Any split gives the same numbers; this
+    one only trades per-task overhead against load balance."""
     if n_chunks <= 0:
         return []
-    by_work = max(1, WORK_PER_CALL // max(1, NUMBA_CHUNK * steps))
+    by_work = max(1, UNIT_WORK // max(1, NUMBA_CHUNK * steps))
     by_balance = max(1, math.ceil(n_chunks / (UNITS_PER_WORKER * max(1, workers))))
     k = min(by_work, by_balance)
     return [(c, min(c + k, n_chunks)) for c in range(0, n_chunks, k)]

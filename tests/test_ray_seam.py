@@ -176,3 +176,39 @@ def test_sweep_writes_train_outputs_scores_statistics_and_resumes(tmp_path) -> N
     assert again["trials"] == {"total": 1, "run": 0, "reused": 1}
     assert (trial / "metadata.json").stat().st_mtime_ns == stamp
     assert again["statistics"] == first["statistics"]
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_a_sweep_leaves_no_half_written_trial_and_it_resumes(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A real SIGINT while the second trial trains: KeyboardInterrupt, no folder or score
+    of that trial under its final name, no summary; run again, only it is trained."""
+    import signal
+    import threading
+    import time
+
+    from auv_gym.sweep import run_sweep
+
+    out = tmp_path / "sweep"
+    task = out / "AUVStabilize-v0"
+    main = threading.main_thread().ident
+    assert main is not None
+
+    def interrupt() -> None:
+        deadline = time.monotonic() + 300
+        while not (task / "ppo-0.json").exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.05)
+        signal.pthread_kill(main, signal.SIGINT)
+
+    watcher = threading.Thread(target=interrupt, daemon=True)
+    watcher.start()
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(["ppo"], ["AUVStabilize-v0"], [0, 1], out, tiny_sweep_settings())
+    watcher.join()
+    assert (task / "ppo-0" / "metadata.json").is_file()
+    assert not (task / "ppo-1").exists() and not (task / "ppo-1.json").exists()
+    assert not (out / "summary.json").exists()
+    again = run_sweep(["ppo"], ["AUVStabilize-v0"], [0, 1], out, tiny_sweep_settings())
+    assert again["trials"] == {"total": 2, "run": 1, "reused": 1}
+    assert (task / "ppo-1" / "metadata.json").is_file()
+    assert len(again["scores"]["ppo"]["AUVStabilize-v0"]) == 2
