@@ -127,16 +127,15 @@ class RayExecutor:
             _probe(self.address)
         if ray.is_initialized():  # this process is connected already: use that
             return ray
-        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                                  "configure_logging": False}
+        kwargs: dict[str, Any] = {"log_to_driver": False, "configure_logging": False}
         if self.address is None:
-            kwargs["num_cpus"] = self.num_cpus
+            kwargs.update(num_cpus=self.num_cpus, include_dashboard=False)
         else:
-            if self.ship_code:
-                import auv_gym
-
-                kwargs["runtime_env"] = {"py_modules": [auv_gym]}
-            kwargs.pop("include_dashboard")
+            if self.address.startswith("ray://"):
+                kwargs = {}  # Ray Client: the driver-side options do not apply
+            if self.ship_code:  # the package's folder (a module object does not pickle
+                # through Ray Client)
+                kwargs["runtime_env"] = {"py_modules": [os.path.dirname(__file__)]}
         try:
             ray.init(address=self.address, **kwargs)
         except (ConnectionError, RuntimeError, TimeoutError) as e:
