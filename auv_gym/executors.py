@@ -137,7 +137,8 @@ class RayExecutor:
                 # through Ray Client)
                 kwargs["runtime_env"] = {"py_modules": [os.path.dirname(__file__)]}
         try:
-            ray.init(address=self.address, **kwargs)
+            # "local": a new instance even where a `ray start` left its address behind
+            ray.init(address=self.address or "local", **kwargs)
         except (ConnectionError, RuntimeError, TimeoutError) as e:
             first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
             where = self.address or "a local instance"

@@ -209,12 +209,19 @@ def run_sweep(algos: Sequence[str], tasks: Sequence[str], seeds: Sequence[int],
     reused = len(trials) - len(todo)
     runner = executors.resolve(executor)
     todo_refs = [t for t in tasks if t not in refs]
+    # The workers write their files; the driver writes the scores again (same content,
+    # atomically), so that resuming works from here even where the workers' disks are
+    # not this machine's.
     for task, ref in zip(todo_refs, executors.ordered_map(runner, run_reference, todo_refs,
                                                           shared=shared), strict=True):
         refs[task] = ref
+        (root / task).mkdir(parents=True, exist_ok=True)
+        atomic_write(root / task / "reference.json", json.dumps(ref, indent=1) + "\n")
     for t, score in zip(todo, executors.ordered_map(runner, run_trial, todo, shared=shared),
                         strict=True):
         scores[t] = score
+        atomic_write(root / t[1] / f"{trial_name(t[0], t[2])}.json",
+                     json.dumps(score, indent=1) + "\n")
         if log is not None:
             log(f"trial {t[1]} {t[0]} seed {t[2]}: mean return "
                 f"{np.mean(score['returns']):.3f}")

@@ -52,7 +52,7 @@ def main() -> None:
     warnings.simplefilter("ignore", NumericalWarning)
     t0 = time.perf_counter()
     if a.ray is None:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
                  configure_logging=False)
     else:
         executors.RayExecutor(a.ray).start()

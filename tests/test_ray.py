@@ -31,7 +31,7 @@ NOISE = AdditiveNoise((0.04, 0.02, 0.04, 0.01, 0.01, 0.008))
 def local_ray():  # type: ignore[no-untyped-def]
     started = not ray.is_initialized()
     if started:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
                  configure_logging=False, object_store_memory=200 * 2**20)
     yield ray
     if started:

@@ -147,6 +147,7 @@ def tiny_sweep_settings():  # type: ignore[no-untyped-def]
     return SweepSettings(eval_episodes=2, hyperparams={"ppo": PPO_TINY})
 
 
+@pytest.mark.slow
 def test_sweep_writes_train_outputs_scores_statistics_and_resumes(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """One trial: the train folder, its score against the best classical controller
     (rl.stats), the summary; run again, nothing is trained again and the summary is the
@@ -193,20 +194,26 @@ def test_ctrl_c_in_a_sweep_leaves_no_half_written_trial_and_it_resumes(tmp_path)
     main = threading.main_thread().ident
     assert main is not None
 
-    def interrupt() -> None:
+    def interrupt() -> None:  # once the second trial's staging folder exists
         deadline = time.monotonic() + 300
-        while not (task / "ppo-0.json").exists() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        time.sleep(0.05)
+        while not list(task.glob(".ppo-1.*.partial")) and time.monotonic() < deadline:
+            time.sleep(0.002)
         signal.pthread_kill(main, signal.SIGINT)
 
-    watcher = threading.Thread(target=interrupt, daemon=True)
-    watcher.start()
-    with pytest.raises(KeyboardInterrupt):
-        run_sweep(["ppo"], ["AUVStabilize-v0"], [0, 1], out, tiny_sweep_settings())
-    watcher.join()
+    # Python's own SIGINT handler, as in a command-line process (a Ray session started by
+    # an earlier test of this process may have installed its own)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        watcher = threading.Thread(target=interrupt, daemon=True)
+        watcher.start()
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep(["ppo"], ["AUVStabilize-v0"], [0, 1], out, tiny_sweep_settings())
+        watcher.join()
+    finally:
+        signal.signal(signal.SIGINT, before)
     assert (task / "ppo-0" / "metadata.json").is_file()
     assert not (task / "ppo-1").exists() and not (task / "ppo-1.json").exists()
+    assert not list(task.glob(".ppo-1.*"))  # the staging folder is gone too
     assert not (out / "summary.json").exists()
     again = run_sweep(["ppo"], ["AUVStabilize-v0"], [0, 1], out, tiny_sweep_settings())
     assert again["trials"] == {"total": 2, "run": 1, "reused": 1}

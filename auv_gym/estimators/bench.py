@@ -115,7 +115,10 @@ def run_rows(resolved: Sequence[Resolved], sc: Scenario, truth: TruthSet,
 
 
 def _row(shared: tuple[Any, ...], row: tuple[Resolved, dict[str, Any]]) -> EstimatorRuns:
-    sc, truth, seed, sensors = shared
+    import pickle
+
+    # a private copy: Ray hands arrays over read-only, and threads share the caller's
+    sc, truth, seed, sensors = pickle.loads(pickle.dumps(shared))
     return run_resolved(row[0], sc, truth, row[1], seed, sensors=sensors)
 
 
