@@ -29,7 +29,6 @@ is better.
 
 from __future__ import annotations
 
-import inspect
 import itertools
 import json
 from collections.abc import Sequence
@@ -65,23 +64,13 @@ def plan(algos: Sequence[str], tasks: Sequence[str], seeds: Sequence[int],
     return [(a, t, int(s)) for t, a, s in itertools.product(tasks, algos, seeds)]
 
 
-def _train_accepts_task() -> bool:
-    from auv_gym.rl.train import train
-
-    return "task" in inspect.signature(train).parameters
-
-
 def check_tasks(tasks: Sequence[str]) -> None:
     """Refuse (ValueError naming the task) a task that training cannot use."""
     from auv_gym.envs.tasks import TASKS
-    from auv_gym.rl.train import ENV_ID
 
     for t in tasks:
         if t not in TASKS:
             raise ValueError(f"tasks: unknown task {t!r}; known: {', '.join(TASKS)}")
-        if t != ENV_ID and not _train_accepts_task():
-            raise ValueError(f"tasks: {t!r}: auv_gym.rl.train.train trains on {ENV_ID} "
-                             "only in this version")
 
 
 def _returns(task: str, policy: Any, env: Any, episodes: int) -> list[float]:
@@ -107,11 +96,10 @@ def run_trial(shared: tuple[str, SweepSettings], trial: tuple[str, str, int],
     out, st = shared
     algo, task, seed = trial
     folder = Path(out) / task / trial_name(algo, seed)
-    kwargs: dict[str, Any] = {"task": task} if _train_accepts_task() else {}
     hp = st.hyperparams.get(algo)
     res = train(algo, timesteps=st.timesteps, seed=seed, noise=st.noise, out=folder,
                 hyperparams=hp, overrides=st.overrides or None, progress=False,
-                command=f"auv-gym sweep (trial {task} {algo} seed {seed})", **kwargs)
+                command=f"auv-gym sweep (trial {task} {algo} seed {seed})", task=task)
     env = _env(task, st.noise)
     try:
         policy = load_sb3_policy(res.last_model)
