@@ -11,7 +11,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[rl,dev,clients,screenshots,stonesoup]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[rl,dev,clients,screenshots,stonesoup,mpc]'
 	touch $(STAMP)
 
 install: $(STAMP)

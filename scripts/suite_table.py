@@ -7,13 +7,22 @@ RMS weighted error (the task's reward state term) and control energy. Cells that
 controller cannot serve (LQR / FL on the underactuated torpedo, the torpedo law on full
 actuation) are listed with the controller's reason.
 
+Comparisons are paired: every controller of a (task, actuation, obs) group runs on the
+same episodes (same initial states and noise: the same seeds), so the table gives, per
+cell, the mean difference of its returns from the group's best controller's, episode by
+episode, with the 95 % Student-t interval of that mean difference ("Δ vs best"); an
+interval that contains 0 is a tie at this number of episodes. MPC cells also report the
+controller's solve time (ms per control step for the whole batch of rows, and per row).
+
 Episodes: state-mode cells run as the rows of the native vector env (``gymnasium.make_vec
 (..., vectorization_mode="vector_entry_point")``, reset once with ``--seed``; a row's
 episode ends at its first termination or at 300 steps), because the controllers act on a
 batch of observations; the LQG cells (``obs_mode="sensors"``, an EKF per episode) run as
 single-env episodes with seeds ``seed, seed + 1, …`` through
-:func:`auv_gym.evaluation.evaluate_policy`. Both draw the same process, not the same
-episodes (see the README on native and sync vector modes).
+:func:`auv_gym.evaluation.evaluate_policy`, beside LQR fed the same raw sensor
+observations on the same seeds (its pair). Both modes draw the same process, not the same
+episodes (see the README on native and sync vector modes), so state and sensor cells are
+compared only within their own mode.
 
 Writes, into ``--out`` (default ``results/suite``, staged and switched in whole):
 ``suite.md`` (the table), ``suite.json`` (every cell), ``suite.png`` (mean return with CI
@@ -23,6 +32,7 @@ task: one episode of its best controller with full actuation and of the torpedo 
 Usage:
     .venv/bin/python scripts/suite_table.py [--episodes 100] [--seed 0] [--out DIR]
         [--lqg-episodes 100] [--lqg-actuations wrench[,thrusters]] [--no-recordings]
+        [--tasks ID,..] [--controllers NAME,..]
 """
 
 from __future__ import annotations
@@ -48,16 +58,50 @@ from auv_gym.evaluation import evaluate_policy
 from auv_gym.outputs import staged_dir
 
 STATE_CONTROLLERS = [c for c in CONTROLLERS if c != "lqg"]
+#: The controllers of a sensor-mode group: LQG and its pair, LQR on the raw readings.
+SENSOR_CONTROLLERS = ("lqr", "lqg")
+
+
+def t_interval(x: np.ndarray) -> tuple[float, float, float]:
+    """(mean, lo, hi): the mean of x and its two-sided 95 % Student-t interval."""
+    n = x.size
+    mean = float(x.mean())
+    half = float(stats.t.ppf(0.975, n - 1)) * float(x.std(ddof=1)) / math.sqrt(n)
+    return mean, mean - half, mean + half
 
 
 def summarize(returns: np.ndarray, failed: np.ndarray, sq_err: float, steps: int,
               energy: np.ndarray) -> dict[str, Any]:
     n = returns.size
-    mean, std = float(returns.mean()), float(returns.std(ddof=1))
-    half = float(stats.t.ppf(0.975, n - 1)) * std / math.sqrt(n)
-    return {"episodes": int(n), "mean_return": mean, "std_return": std,
-            "ci95": [mean - half, mean + half], "failure_rate": float(failed.mean()),
-            "rms_error": math.sqrt(sq_err / steps), "control_energy": float(energy.mean())}
+    mean, lo, hi = t_interval(returns)
+    return {"episodes": int(n), "mean_return": mean, "std_return": float(returns.std(ddof=1)),
+            "ci95": [lo, hi], "failure_rate": float(failed.mean()),
+            "rms_error": math.sqrt(sq_err / steps), "control_energy": float(energy.mean()),
+            "returns": [float(v) for v in returns]}
+
+
+def paired_comparisons(rows: list[dict[str, Any]]) -> None:
+    """Per (task, actuation, obs) group: each cell's paired difference from the best cell.
+
+    Adds ``best`` (bool) and ``delta_vs_best`` = [mean, lo, hi] of ``return - best
+    return`` over the shared episodes (95 % Student-t interval of the paired differences)
+    to every served cell, and ``tie_with_best`` when that interval contains 0.
+    """
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        if "error" not in r:
+            groups.setdefault((r["task"], r["actuation"], r["obs"]), []).append(r)
+    for members in groups.values():
+        best = max(members, key=lambda r: r["mean_return"])
+        b = np.asarray(best["returns"])
+        for r in members:
+            r["best"] = r is best
+            if r is best:
+                continue
+            d = np.asarray(r["returns"]) - b
+            mean, lo, hi = t_interval(d)
+            r["delta_vs_best"] = [mean, lo, hi]
+            r["tie_with_best"] = bool(lo <= 0.0 <= hi)
 
 
 def run_vector(env_id: str, actuation: str, name: str, episodes: int,
@@ -65,7 +109,11 @@ def run_vector(env_id: str, actuation: str, name: str, episodes: int,
     """One cell on the native vector env's rows (episode = a row until its first end)."""
     venv = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
                         actuation=actuation)
-    ctrl = make_controller(name, venv)
+    try:
+        ctrl = make_controller(name, venv)
+    except ValueError:
+        venv.close()
+        raise
     u = venv.unwrapped
     task, dt = u.config.task, u.config.control_dt
     obs, info = venv.reset(seed=seed)
@@ -75,7 +123,7 @@ def run_vector(env_id: str, actuation: str, name: str, episodes: int,
     failed = np.zeros(episodes, dtype=bool)
     sq_err, steps = 0.0, 0
     for _ in range(u.max_episode_steps):
-        obs, rew, term, trunc, info = venv.step(ctrl.select_action(obs))
+        obs, rew, term, trunc, info = venv.step(ctrl.select_action(obs, info))
         pose = np.concatenate([info["position_ned"], info["quaternion"]], axis=1)
         cost = task.cost(info["state"], pose, info["time"])
         ret[alive] += rew[alive]
@@ -87,7 +135,11 @@ def run_vector(env_id: str, actuation: str, name: str, episodes: int,
         if not alive.any():
             break
     venv.close()
-    return summarize(ret, failed, sq_err, steps, energy)
+    out = summarize(ret, failed, sq_err, steps, energy)
+    timing = getattr(ctrl, "timing", None)
+    if timing is not None:
+        out["solve_time"] = {**timing(), "rows": episodes}
+    return out
 
 
 def run_single(env_id: str, actuation: str, name: str, episodes: int, seed: int,
@@ -96,19 +148,24 @@ def run_single(env_id: str, actuation: str, name: str, episodes: int, seed: int,
     res = evaluate_policy(env, make_controller(name, env), episodes, seed, policy_name=name)
     env.close()
     return {k: res[k] for k in ("episodes", "mean_return", "std_return", "ci95",
-                                "failure_rate", "rms_error", "control_energy")}
+                                "failure_rate", "rms_error", "control_energy", "returns")}
 
 
-def cells(lqg_episodes: int,
-          lqg_actuations: tuple[str, ...] = ("wrench",)) -> list[tuple[str, str, str, str]]:
+def cells(lqg_episodes: int, lqg_actuations: tuple[str, ...] = ("wrench",),
+          tasks: tuple[str, ...] | None = None,
+          controllers: tuple[str, ...] | None = None) -> list[tuple[str, str, str, str]]:
+    """(task, actuation, controller, obs) of every cell, in table order."""
     out = []
-    for env_id in TASKS:
+    chosen = STATE_CONTROLLERS if controllers is None else [
+        c for c in STATE_CONTROLLERS if c in controllers]
+    for env_id in tasks or tuple(TASKS):
         for act in ACTUATIONS:
             # the torpedo law is for the torpedo; LQR/FL on it show why they cannot serve
-            out += [(env_id, act, c, "state") for c in STATE_CONTROLLERS
+            out += [(env_id, act, c, "state") for c in chosen
                     if c != "torpedo" or act == "torpedo"]
             if lqg_episodes and act in lqg_actuations:
-                out.append((env_id, act, "lqg", "sensors"))
+                out += [(env_id, act, c, "sensors") for c in SENSOR_CONTROLLERS
+                        if controllers is None or c in controllers]
     return out
 
 
@@ -122,18 +179,36 @@ def short_reason(msg: str) -> str:
 
 def markdown(rows: list[dict[str, Any]], header: str) -> str:
     lines = [header, "",
-             "| task | actuation | controller | obs | mean return [95% CI] | failure | "
-             "RMS error | control energy (N²·s) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| task | actuation | controller | obs | mean return [95% CI] | "
+             "Δ vs best [paired 95% CI] | failure | RMS error | control energy (N²·s) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         head = f"| {r['task']} | {r['actuation']} | {r['controller']} | {r['obs']} |"
         if "error" in r:
-            lines.append(f"{head} cannot serve: {short_reason(r['error'])} | | | |")
+            lines.append(f"{head} cannot serve: {short_reason(r['error'])} | | | | |")
             continue
         lo, hi = r["ci95"]
-        lines.append(f"{head} {r['mean_return']:.1f} [{lo:.1f}, {hi:.1f}] | "
+        if r.get("best"):
+            delta = "**best**"
+        elif "delta_vs_best" in r:
+            d, dlo, dhi = r["delta_vs_best"]
+            delta = f"{d:.1f} [{dlo:.1f}, {dhi:.1f}]" + (" tie" if r["tie_with_best"] else "")
+        else:
+            delta = ""
+        lines.append(f"{head} {r['mean_return']:.1f} [{lo:.1f}, {hi:.1f}] | {delta} | "
                      f"{r['failure_rate']:.2f} | {r['rms_error']:.3f} | "
                      f"{r['control_energy']:.0f} |")
+    timed = [r for r in rows if "solve_time" in r and r["solve_time"].get("calls")]
+    if timed:
+        lines += ["", "MPC solve time (wall, on the machine and load of the header): "
+                  "ms per control step for the whole batch of rows (mean, 95th percentile), "
+                  "ms per row and step, fraction of row-steps that needed the QP solver:", ""]
+        for r in timed:
+            t = r["solve_time"]
+            lines.append(f"- {r['task']} / {r['actuation']}: {t['ms_per_call_mean']:.0f} ms "
+                         f"(p95 {t['ms_per_call_p95']:.0f} ms) per step of {t['rows']} rows, "
+                         f"{t['ms_per_row_step']:.2f} ms per row-step, QP on "
+                         f"{100 * t['qp_fraction']:.0f} % of row-steps")
     return "\n".join(lines) + "\n"
 
 
@@ -144,10 +219,12 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     ok = [r for r in rows if "error" not in r]
-    fig, axes = plt.subplots(1, len(TASKS), figsize=(5 * len(TASKS), 4.8), sharey=True)
+    task_ids = [t for t in TASKS if any(r["task"] == t for r in ok)]
+    fig, axes = plt.subplots(1, len(task_ids), figsize=(5.5 * len(task_ids), 5.2),
+                             sharey=True, squeeze=False)
     colours = {"zero": "0.6", "lqr": "tab:blue", "fl": "tab:green", "torpedo": "tab:red",
-               "lqg": "tab:purple"}
-    for ax, env_id in zip(np.atleast_1d(axes), TASKS, strict=True):
+               "lqg": "tab:purple", "mpc": "tab:orange"}
+    for ax, env_id in zip(axes[0], task_ids, strict=True):
         mine = [r for r in ok if r["task"] == env_id]
         x = np.arange(len(mine))
         means = np.array([-r["mean_return"] for r in mine])
@@ -155,12 +232,13 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
         hi = np.array([-r["ci95"][0] for r in mine]) - means
         ax.bar(x, means, yerr=[lo, hi], capsize=3,
                color=[colours.get(r["controller"], "k") for r in mine])
-        ax.set_xticks(x, [f"{r['actuation']}\n{r['controller']}" for r in mine],
+        ax.set_xticks(x, [f"{r['actuation']}\n{r['controller']}"
+                          + ("\n(sensors)" if r["obs"] == "sensors" else "") for r in mine],
                       rotation=90, fontsize=8)
         ax.set_yscale("log")
         ax.set_title(env_id)
         ax.grid(axis="y", alpha=0.3)
-    np.atleast_1d(axes)[0].set_ylabel("cost = −mean return (log), 95% CI")
+    axes[0, 0].set_ylabel("cost = −mean return (log), 95% CI")
     fig.suptitle("Classical baselines on the task suite (lower is better)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -195,7 +273,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="results/suite")
     ap.add_argument("--no-recordings", action="store_true")
+    ap.add_argument("--tasks", default="", help="comma-separated task ids (default: all)")
+    ap.add_argument("--controllers", default="",
+                    help="comma-separated controllers (default: all)")
     args = ap.parse_args(argv)
+    tasks = tuple(t for t in args.tasks.split(",") if t) or None
+    controllers = tuple(c for c in args.controllers.split(",") if c) or None
+    bad_names = [t for t in tasks or () if t not in TASKS] + [
+        c for c in controllers or () if c not in CONTROLLERS]
+    if bad_names:
+        print(f"error: --tasks/--controllers: unknown {bad_names}; tasks: {list(TASKS)}, "
+              f"controllers: {list(CONTROLLERS)}", file=sys.stderr)
+        return 2
     if args.episodes < 2 or (args.lqg_episodes and args.lqg_episodes < 2):
         print("error: --episodes / --lqg-episodes must be >= 2 (or 0 for no LQG)",
               file=sys.stderr)
@@ -208,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --lqg-actuations: LQG serves wrench and thrusters, got {bad}",
               file=sys.stderr)
         return 2
-    for env_id, act, ctl, obs in cells(args.lqg_episodes, lqg_acts):
+    for env_id, act, ctl, obs in cells(args.lqg_episodes, lqg_acts, tasks, controllers):
         row: dict[str, Any] = {"task": env_id, "actuation": act, "controller": ctl,
                                "obs": obs}
         try:
@@ -219,35 +308,43 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as e:
             row["error"] = str(e)
         rows.append(row)
-        print(json.dumps(row), flush=True)
+        print(json.dumps({k: v for k, v in row.items() if k != "returns"}), flush=True)
     from auv_gym.evaluation import predicted_lqr_return
 
-    measured = next(r for r in rows if r["task"] == "AUVStabilize-v0" and
-                    r["actuation"] == "wrench" and r["controller"] == "lqr")
-    prediction = {"predicted_mean_return": predicted_lqr_return(gym.make("AUVStabilize-v0")),
-                  "measured_mean_return": measured["mean_return"],
-                  "measured_ci95": measured["ci95"]}
+    paired_comparisons(rows)
+    measured = next((r for r in rows if r["task"] == "AUVStabilize-v0" and
+                     r["actuation"] == "wrench" and r["controller"] == "lqr" and
+                     r["obs"] == "state"), None)
+    prediction = None if measured is None else {
+        "predicted_mean_return": predicted_lqr_return(gym.make("AUVStabilize-v0")),
+        "measured_mean_return": measured["mean_return"], "measured_ci95": measured["ci95"]}
     load = os.getloadavg()[0]
     header = (f"Suite table: {args.episodes} episodes per state cell (native vector env rows "
-              f"from seed {args.seed}), {args.lqg_episodes} per LQG cell (single envs, seeds "
-              f"{args.seed}…), default noise paper-high; {time.perf_counter() - t0:.0f} s, "
+              f"from seed {args.seed}), {args.lqg_episodes} per sensor cell (LQG and LQR on the "
+              f"raw readings; single envs, seeds {args.seed}…), default noise paper-high; "
+              f"{time.perf_counter() - t0:.0f} s, "
               f"load average {load:.1f}. Command: `.venv/bin/python scripts/suite_table.py "
               f"--episodes {args.episodes} --lqg-episodes {args.lqg_episodes} --seed "
-              f"{args.seed} --lqg-actuations {args.lqg_actuations}`.")
+              f"{args.seed} --lqg-actuations {args.lqg_actuations}"
+              + (f" --tasks {args.tasks}" if args.tasks else "")
+              + (f" --controllers {args.controllers}" if args.controllers else "") + "`.")
     with staged_dir(args.out) as stage:
         (stage / "suite.json").write_text(json.dumps(
             {"header": header, "cells": rows, "lqr_moment_prediction": prediction},
             indent=1) + "\n")
-        lo, hi = prediction["measured_ci95"]
-        pred_line = (f"\nLQR on AUVStabilize-v0 (wrench): return predicted by the moment "
-                     f"equations of the closed loop (auv_gym.evaluation.predicted_lqr_return) "
-                     f"{prediction['predicted_mean_return']:.2f}; measured "
-                     f"{prediction['measured_mean_return']:.2f} [{lo:.2f}, {hi:.2f}].\n")
+        pred_line = ""
+        if prediction is not None:
+            lo, hi = prediction["measured_ci95"]
+            pred_line = (f"\nLQR on AUVStabilize-v0 (wrench): return predicted by the moment "
+                         f"equations of the closed loop "
+                         f"(auv_gym.evaluation.predicted_lqr_return) "
+                         f"{prediction['predicted_mean_return']:.2f}; measured "
+                         f"{prediction['measured_mean_return']:.2f} [{lo:.2f}, {hi:.2f}].\n")
         (stage / "suite.md").write_text(markdown(rows, header) + pred_line)
         plot(rows, stage / "suite.png")
         if not args.no_recordings:
             (stage / "recordings").mkdir()
-            for env_id in TASKS:
+            for env_id in tasks or tuple(TASKS):
                 record(env_id, stage / "recordings", args.seed)
     print(markdown(rows, header))
     return 0

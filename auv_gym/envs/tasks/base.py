@@ -169,3 +169,16 @@ class Task:
     def velocity_from_obs(self, obs: npt.ArrayLike) -> Array:
         """The body velocities x = (v, ω) (..., 6) an observation implies."""
         raise NotImplementedError
+
+    def physical_from_obs(self, obs: npt.ArrayLike, t: npt.ArrayLike | None = None
+                          ) -> tuple[Array, Array]:
+        """(x (N, 6), pose (N, 7)) that a state-mode observation (N, d) implies at times t.
+
+        The inverse of :meth:`observe` (``observe(*physical_from_obs(o, t), t)`` gives o
+        back), used by model-predictive control to start its prediction. Tasks without a
+        pose return the identity pose.
+        """
+        o = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        pose = np.zeros((o.shape[0], 7))
+        pose[:, 3] = 1.0
+        return self.velocity_from_obs(o), pose

@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from auv_gym.dynamics import STATE_DIM, Array
-from auv_gym.envs.kinematics import IDENTITY_QUATERNION, quat_exp, quat_multiply
+from auv_gym.envs.kinematics import IDENTITY_QUATERNION, quat_exp, quat_multiply, rotate
 from auv_gym.envs.tasks.base import (
     OBS_LIMIT_FACTOR,
     Task,
@@ -149,6 +149,13 @@ class StationKeepTask(Task):
 
     def velocity_from_obs(self, obs: Any) -> Array:
         return np.asarray(obs, dtype=np.float64)[..., 6:12]
+
+    def physical_from_obs(self, obs: Any, t: Any = None) -> tuple[Array, Array]:
+        """q = q* ⊗ exp(θ), p = p* + R(q) e (the inverse of :meth:`error_state`)."""
+        o = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        q = quat_multiply(self.q_target, quat_exp(o[:, 3:6]))
+        p = self.target + rotate(q, o[:, 0:3])
+        return o[:, 6:12].copy(), np.concatenate([p, q], axis=1)
 
 
 # ----- the envs (imported late: the env modules import the configuration, which imports

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from auv_gym.dynamics import STATE_DIM, Array
-from auv_gym.envs.kinematics import quat_exp, quat_multiply
+from auv_gym.envs.kinematics import quat_exp, quat_multiply, rotate
 from auv_gym.envs.tasks.base import (
     OBS_LIMIT_FACTOR,
     Task,
@@ -173,6 +173,18 @@ class TrackTask(Task):
         o = np.asarray(obs, dtype=np.float64)
         return np.concatenate([o[..., 6:9] + o[..., 12:15], o[..., 9:12] + o[..., 15:18]],
                               axis=-1)
+
+    def physical_from_obs(self, obs: Any, t: Any = None) -> tuple[Array, Array]:
+        """q = q*(t) ⊗ exp(θ), p = p*(t) + R(q) e, x = velocity_from_obs (needs t)."""
+        if t is None:
+            raise ValueError("AUVTrack's pose cannot be read from the observation without "
+                             "the time (info['time'])")
+        o = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        tt = np.broadcast_to(np.asarray(t, dtype=np.float64), (o.shape[0],))
+        pos, _, _, q_ref, _ = self.reference(tt)
+        q = quat_multiply(q_ref, quat_exp(o[:, 3:6]))
+        p = pos + rotate(q, o[:, 0:3])
+        return self.velocity_from_obs(o), np.concatenate([p, q], axis=1)
 
     def reference_acceleration(self, obs: Any) -> Array:
         """Feedforward body acceleration (..., 6) of the reference: (p̈* in body, 0)."""

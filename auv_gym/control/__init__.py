@@ -429,6 +429,8 @@ class LQGController(Controller):
         return a
 
 
+from auv_gym.control.mpc import MPCController  # noqa: E402  (needs the classes above)
+
 #: The classical controllers by name (the ``--policy`` values of ``auv-gym evaluate``).
 CONTROLLERS: dict[str, type[Controller]] = {
     "zero": ZeroController,
@@ -436,6 +438,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
     "fl": FeedbackLinearizingController,
     "torpedo": TorpedoController,
     "lqg": LQGController,
+    "mpc": MPCController,
 }
 
 #: One line per controller (CLI help).
@@ -446,6 +449,8 @@ CONTROLLER_HELP: dict[str, str] = {
     "fl": "feedback linearization + LQR (needs a force on every axis)",
     "torpedo": "nonlinear align-and-brake / line-of-sight law (actuation torpedo only)",
     "lqg": "EKF (auv_gym.estimators) + LQR (obs sensors only)",
+    "mpc": "nonlinear MPC with the actuator limits (real-time iterations, OSQP; the "
+           "'mpc' extra)",
 }
 
 
