@@ -125,7 +125,7 @@ def make_env(task: str = ENV_ID, actuation: str = "wrench", obs: str = "state",
 
 
 def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
-                    policy_name: str = "") -> dict[str, Any]:
+                    policy_name: str = "", episode_returns: bool = False) -> dict[str, Any]:
     """Run ``episodes`` episodes (seeds seed, seed+1, …) and compute the metrics.
 
     Args:
@@ -135,6 +135,8 @@ def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
         episodes: N >= 2.
         seed: seed of the first episode.
         policy_name: reported as ``"policy"``.
+        episode_returns: also return ``"returns"``, the list of the episodes' returns in
+            seed order (for paired comparisons of policies on the same seeds).
 
     Returns:
         A dict with :data:`RESULT_KEYS` (JSON-ready Python floats).
@@ -173,7 +175,7 @@ def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
     mean = float(r.mean())
     std = float(r.std(ddof=1))
     half = float(stats.t.ppf(0.975, episodes - 1)) * std / math.sqrt(episodes)
-    return {
+    out = {
         "policy": policy_name,
         "episodes": episodes,
         "mean_return": mean,
@@ -183,6 +185,9 @@ def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
         "rms_error": math.sqrt(sq_err_sum / n_steps),
         "control_energy": float(np.mean(energies)),
     }
+    if episode_returns:
+        out["returns"] = [float(v) for v in returns]
+    return out
 
 
 def _saturation_moments(mu: Any, s: Any) -> tuple[Any, Any, Any]:

@@ -25,19 +25,23 @@ episodes (see the README on native and sync vector modes), so state and sensor c
 compared only within their own mode.
 
 Writes, into ``--out`` (default ``results/suite``, staged and switched in whole):
-``suite.md`` (the table), ``suite.json`` (every cell), ``suite.png`` (mean return with CI
-per cell, symmetric-log scale) and ``recordings/<task>.rrd`` (one Rerun recording per
-task: one episode of its best controller with full actuation and of the torpedo law).
+``suite.md`` (the table), ``suite.json`` (every cell, with its episodes' returns),
+``suite.png`` (cost per cell with its CI, log scale) and ``recordings/<task>.rrd`` (one
+Rerun recording per task: one episode of LQR with the wrench, of the torpedo law and,
+with the ``mpc`` extra, of the MPC on the torpedo). ``--merge`` joins the cells of
+separate runs (e.g. the slow MPC cells run in a second process) into one table.
 
 Usage:
     .venv/bin/python scripts/suite_table.py [--episodes 100] [--seed 0] [--out DIR]
         [--lqg-episodes 100] [--lqg-actuations wrench[,thrusters]] [--no-recordings]
         [--tasks ID,..] [--controllers NAME,..]
+    .venv/bin/python scripts/suite_table.py --merge A/suite.json B/suite.json [--out DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
 import os
@@ -145,7 +149,8 @@ def run_vector(env_id: str, actuation: str, name: str, episodes: int,
 def run_single(env_id: str, actuation: str, name: str, episodes: int, seed: int,
                obs_mode: str) -> dict[str, Any]:
     env = gym.make(env_id, actuation=actuation, obs_mode=obs_mode)
-    res = evaluate_policy(env, make_controller(name, env), episodes, seed, policy_name=name)
+    res = evaluate_policy(env, make_controller(name, env), episodes, seed, policy_name=name,
+                          episode_returns=True)
     env.close()
     return {k: res[k] for k in ("episodes", "mean_return", "std_return", "ci95",
                                 "failure_rate", "rms_error", "control_energy", "returns")}
@@ -246,12 +251,16 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
 
 
 def record(env_id: str, out: Path, seed: int) -> Path:
-    """One Rerun recording per task: an episode of LQR (wrench) and of the torpedo law."""
+    """One Rerun recording per task: an episode of LQR (wrench), of the torpedo law and
+    (with the ``mpc`` extra) of the MPC on the torpedo."""
     from auv_gym.commands.evaluate import keep_episodes, write_recording
     from auv_gym.envs.single import obs_names
 
     buffers, names = [], []
-    for act, ctl in (("wrench", "lqr"), ("torpedo", "torpedo")):
+    runs = [("wrench", "lqr"), ("torpedo", "torpedo")]
+    if importlib.util.find_spec("osqp") is not None:
+        runs.append(("torpedo", "mpc"))
+    for act, ctl in runs:
         env = keep_episodes(gym.make(env_id, actuation=act), 1)
         evaluate_policy(env, make_controller(ctl, env), 2, seed)
         buffers += env.buffers
@@ -261,6 +270,67 @@ def record(env_id: str, out: Path, seed: int) -> Path:
     write_recording(path, buffers, seed, f"suite: {env_id} ({', '.join(names)})",
                     obs_names(cfg))
     return path
+
+
+def table_order(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows sorted as :func:`cells` lists them (task, actuation, obs, controller)."""
+    t, a, c = list(TASKS), list(ACTUATIONS), list(CONTROLLERS)
+    return sorted(rows, key=lambda r: (t.index(r["task"]), a.index(r["actuation"]),
+                                       r["obs"] != "state", c.index(r["controller"])))
+
+
+def write_outputs(out: str | Path, rows: list[dict[str, Any]], header: str,
+                  prediction: dict[str, Any] | None, record_tasks: tuple[str, ...],
+                  seed: int) -> None:
+    """suite.json, suite.md, suite.png (and the recordings) into ``out``, staged."""
+    with staged_dir(out) as stage:
+        (stage / "suite.json").write_text(json.dumps(
+            {"header": header, "cells": rows, "lqr_moment_prediction": prediction},
+            indent=1) + "\n")
+        pred_line = ""
+        if prediction is not None:
+            lo, hi = prediction["measured_ci95"]
+            pred_line = (f"\nLQR on AUVStabilize-v0 (wrench): return predicted by the moment "
+                         f"equations of the closed loop "
+                         f"(auv_gym.evaluation.predicted_lqr_return) "
+                         f"{prediction['predicted_mean_return']:.2f}; measured "
+                         f"{prediction['measured_mean_return']:.2f} [{lo:.2f}, {hi:.2f}].\n")
+        (stage / "suite.md").write_text(markdown(rows, header) + pred_line)
+        plot(rows, stage / "suite.png")
+        if record_tasks:
+            (stage / "recordings").mkdir()
+            for env_id in record_tasks:
+                record(env_id, stage / "recordings", seed)
+
+
+def merge(paths: list[str], out: Path, recordings: bool, seed: int) -> int:
+    """Merge earlier runs' cells (see ``--merge``) and write the outputs."""
+    rows: list[dict[str, Any]] = []
+    headers, prediction = [], None
+    seen: set[tuple[str, str, str, str]] = set()
+    for p in paths:
+        try:
+            data = json.loads(Path(p).read_text())
+        except (OSError, ValueError) as e:
+            print(f"error: --merge: cannot read {p}: {e}", file=sys.stderr)
+            return 2
+        headers.append(data["header"])
+        prediction = prediction or data.get("lqr_moment_prediction")
+        for r in data["cells"]:
+            key = (r["task"], r["actuation"], r["controller"], r["obs"])
+            if key in seen:
+                print(f"error: --merge: cell {key} is in two files", file=sys.stderr)
+                return 2
+            seen.add(key)
+            rows.append({k: v for k, v in r.items()
+                         if k not in ("best", "delta_vs_best", "tie_with_best")})
+    rows = table_order(rows)
+    paired_comparisons(rows)
+    header = "Merged from " + str(len(paths)) + " runs: " + " | ".join(headers)
+    tasks = tuple(t for t in TASKS if any(r["task"] == t for r in rows))
+    write_outputs(out, rows, header, prediction, tasks if recordings else (), seed)
+    print(markdown(rows, header))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -276,7 +346,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tasks", default="", help="comma-separated task ids (default: all)")
     ap.add_argument("--controllers", default="",
                     help="comma-separated controllers (default: all)")
+    ap.add_argument("--merge", nargs="+", metavar="SUITE_JSON", default=None,
+                    help="run nothing: merge the cells of earlier runs' suite.json files "
+                         "(same seeds, disjoint cells; e.g. the MPC cells run apart) into "
+                         "one table, with the paired comparisons recomputed")
     args = ap.parse_args(argv)
+    if args.merge:
+        return merge(args.merge, Path(args.out), not args.no_recordings, args.seed)
     tasks = tuple(t for t in args.tasks.split(",") if t) or None
     controllers = tuple(c for c in args.controllers.split(",") if c) or None
     bad_names = [t for t in tasks or () if t not in TASKS] + [
@@ -328,24 +404,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{args.seed} --lqg-actuations {args.lqg_actuations}"
               + (f" --tasks {args.tasks}" if args.tasks else "")
               + (f" --controllers {args.controllers}" if args.controllers else "") + "`.")
-    with staged_dir(args.out) as stage:
-        (stage / "suite.json").write_text(json.dumps(
-            {"header": header, "cells": rows, "lqr_moment_prediction": prediction},
-            indent=1) + "\n")
-        pred_line = ""
-        if prediction is not None:
-            lo, hi = prediction["measured_ci95"]
-            pred_line = (f"\nLQR on AUVStabilize-v0 (wrench): return predicted by the moment "
-                         f"equations of the closed loop "
-                         f"(auv_gym.evaluation.predicted_lqr_return) "
-                         f"{prediction['predicted_mean_return']:.2f}; measured "
-                         f"{prediction['measured_mean_return']:.2f} [{lo:.2f}, {hi:.2f}].\n")
-        (stage / "suite.md").write_text(markdown(rows, header) + pred_line)
-        plot(rows, stage / "suite.png")
-        if not args.no_recordings:
-            (stage / "recordings").mkdir()
-            for env_id in tasks or tuple(TASKS):
-                record(env_id, stage / "recordings", args.seed)
+    write_outputs(args.out, rows, header, prediction,
+                  () if args.no_recordings else tasks or tuple(TASKS), args.seed)
     print(markdown(rows, header))
     return 0
 

@@ -3,6 +3,7 @@ vector vs single env, classical baselines (LQR's torpedo error, LQG), client API
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
 import textwrap
@@ -337,7 +338,8 @@ def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
     out = tmp_path / "suite"
     proc = subprocess.run(
         [sys.executable, "scripts/suite_table.py", "--episodes", "2", "--lqg-episodes", "0",
-         "--no-recordings", "--out", str(out)], capture_output=True, text=True, timeout=600)
+         "--controllers", "zero,lqr,fl,torpedo", "--no-recordings", "--out", str(out)],
+        capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     import json
 
@@ -350,6 +352,36 @@ def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
                for c in ok)
     assert "| AUVTrack-v0 | torpedo | torpedo | state |" in (out / "suite.md").read_text()
     assert (out / "suite.png").read_bytes()[:4] == b"\x89PNG"
+    # paired comparisons: within a group, the best cell and each other's mean difference
+    # from it, which is the difference of the two cells' mean returns (same episodes)
+    for c in ok:
+        group = [d for d in ok if (d["task"], d["actuation"], d["obs"]) ==
+                 (c["task"], c["actuation"], c["obs"])]
+        best = max(group, key=lambda d: d["mean_return"])
+        assert c["best"] == (c is best)
+        if not c["best"]:
+            assert c["delta_vs_best"][0] == pytest.approx(
+                c["mean_return"] - best["mean_return"], rel=1e-9, abs=1e-9)
+    if importlib.util.find_spec("osqp") is None:
+        return
+    # the MPC cells run apart and merged in, as the README's table is made
+    out_b, merged = tmp_path / "mpc", tmp_path / "merged"
+    proc = subprocess.run(
+        [sys.executable, "scripts/suite_table.py", "--episodes", "2", "--lqg-episodes", "0",
+         "--tasks", "AUVStabilize-v0", "--controllers", "mpc", "--no-recordings",
+         "--out", str(out_b)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    proc = subprocess.run(
+        [sys.executable, "scripts/suite_table.py", "--merge", str(out / "suite.json"),
+         str(out_b / "suite.json"), "--no-recordings", "--out", str(merged)],
+        capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    md = (merged / "suite.md").read_text()
+    assert "| AUVStabilize-v0 | torpedo | mpc | state |" in md and "MPC solve time" in md
+    rows = json.loads((merged / "suite.json").read_text())["cells"]
+    assert len(rows) == len(cells) + 3
+    assert [r["controller"] for r in rows if r["task"] == "AUVStabilize-v0" and
+            r["actuation"] == "wrench"] == ["zero", "lqr", "fl", "mpc"]
 
 
 @pytest.mark.slow
