@@ -34,7 +34,7 @@ separate runs (e.g. the slow MPC cells run in a second process) into one table.
 Usage:
     .venv/bin/python scripts/suite_table.py [--episodes 100] [--seed 0] [--out DIR]
         [--lqg-episodes 100] [--lqg-actuations wrench[,thrusters]] [--no-recordings]
-        [--tasks ID,..] [--controllers NAME,..]
+        [--tasks ID,..] [--controllers NAME,..] [--actuations NAME,..] [--obs all|state|sensors]
     .venv/bin/python scripts/suite_table.py --merge A/suite.json B/suite.json [--out DIR]
 """
 
@@ -158,17 +158,20 @@ def run_single(env_id: str, actuation: str, name: str, episodes: int, seed: int,
 
 def cells(lqg_episodes: int, lqg_actuations: tuple[str, ...] = ("wrench",),
           tasks: tuple[str, ...] | None = None,
-          controllers: tuple[str, ...] | None = None) -> list[tuple[str, str, str, str]]:
+          controllers: tuple[str, ...] | None = None,
+          actuations: tuple[str, ...] | None = None,
+          obs: str = "all") -> list[tuple[str, str, str, str]]:
     """(task, actuation, controller, obs) of every cell, in table order."""
     out = []
     chosen = STATE_CONTROLLERS if controllers is None else [
         c for c in STATE_CONTROLLERS if c in controllers]
     for env_id in tasks or tuple(TASKS):
-        for act in ACTUATIONS:
+        for act in actuations or tuple(ACTUATIONS):
             # the torpedo law is for the torpedo; LQR/FL on it show why they cannot serve
-            out += [(env_id, act, c, "state") for c in chosen
-                    if c != "torpedo" or act == "torpedo"]
-            if lqg_episodes and act in lqg_actuations:
+            if obs in ("all", "state"):
+                out += [(env_id, act, c, "state") for c in chosen
+                        if c != "torpedo" or act == "torpedo"]
+            if lqg_episodes and act in lqg_actuations and obs in ("all", "sensors"):
                 out += [(env_id, act, c, "sensors") for c in SENSOR_CONTROLLERS
                         if controllers is None or c in controllers]
     return out
@@ -346,6 +349,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tasks", default="", help="comma-separated task ids (default: all)")
     ap.add_argument("--controllers", default="",
                     help="comma-separated controllers (default: all)")
+    ap.add_argument("--actuations", default="",
+                    help="comma-separated actuations (default: all)")
+    ap.add_argument("--obs", choices=("all", "state", "sensors"), default="all",
+                    help="which cells: state-mode, sensor-mode (LQG and its LQR pair), all")
     ap.add_argument("--merge", nargs="+", metavar="SUITE_JSON", default=None,
                     help="run nothing: merge the cells of earlier runs' suite.json files "
                          "(same seeds, disjoint cells; e.g. the MPC cells run apart) into "
@@ -355,11 +362,14 @@ def main(argv: list[str] | None = None) -> int:
         return merge(args.merge, Path(args.out), not args.no_recordings, args.seed)
     tasks = tuple(t for t in args.tasks.split(",") if t) or None
     controllers = tuple(c for c in args.controllers.split(",") if c) or None
+    actuations = tuple(a for a in args.actuations.split(",") if a) or None
     bad_names = [t for t in tasks or () if t not in TASKS] + [
-        c for c in controllers or () if c not in CONTROLLERS]
+        c for c in controllers or () if c not in CONTROLLERS] + [
+        a for a in actuations or () if a not in ACTUATIONS]
     if bad_names:
-        print(f"error: --tasks/--controllers: unknown {bad_names}; tasks: {list(TASKS)}, "
-              f"controllers: {list(CONTROLLERS)}", file=sys.stderr)
+        print(f"error: --tasks/--controllers/--actuations: unknown {bad_names}; tasks: "
+              f"{list(TASKS)}, controllers: {list(CONTROLLERS)}, actuations: "
+              f"{list(ACTUATIONS)}", file=sys.stderr)
         return 2
     if args.episodes < 2 or (args.lqg_episodes and args.lqg_episodes < 2):
         print("error: --episodes / --lqg-episodes must be >= 2 (or 0 for no LQG)",
@@ -373,7 +383,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --lqg-actuations: LQG serves wrench and thrusters, got {bad}",
               file=sys.stderr)
         return 2
-    for env_id, act, ctl, obs in cells(args.lqg_episodes, lqg_acts, tasks, controllers):
+    for env_id, act, ctl, obs in cells(args.lqg_episodes, lqg_acts, tasks, controllers,
+                                       actuations, args.obs):
         row: dict[str, Any] = {"task": env_id, "actuation": act, "controller": ctl,
                                "obs": obs}
         try:
@@ -403,7 +414,9 @@ def main(argv: list[str] | None = None) -> int:
               f"--episodes {args.episodes} --lqg-episodes {args.lqg_episodes} --seed "
               f"{args.seed} --lqg-actuations {args.lqg_actuations}"
               + (f" --tasks {args.tasks}" if args.tasks else "")
-              + (f" --controllers {args.controllers}" if args.controllers else "") + "`.")
+              + (f" --controllers {args.controllers}" if args.controllers else "")
+              + (f" --actuations {args.actuations}" if args.actuations else "")
+              + (f" --obs {args.obs}" if args.obs != "all" else "") + "`.")
     write_outputs(args.out, rows, header, prediction,
                   () if args.no_recordings else tasks or tuple(TASKS), args.seed)
     print(markdown(rows, header))

@@ -1,4 +1,5 @@
-"""Classical controllers for every task and actuation of the suite: zero, LQR, FL, torpedo, LQG.
+"""Classical controllers for every task and actuation of the suite: zero, LQR, FL, torpedo,
+LQG, MPC.
 
 Every controller maps an observation to a *normalized* action in ``[-1, 1]^m`` (m the
 actuation's channels; the env scales it, :mod:`auv_gym.envs.actuation`) through
@@ -36,7 +37,15 @@ vanishes at rest); for the pose tasks ``s = (e, θ, v, ω)`` and A holds the kin
   (:class:`auv_gym.estimators.ContinuousDiscreteEKF`, eq. 5a/5b predict, DVL/gyro
   updates) estimates the body velocities from the held readings; its mean replaces the
   readings in ``s`` and the LQR gain acts on it.
+- **MPC.** :class:`auv_gym.control.mpc.MPCController` (the ``mpc`` extra, OSQP): nonlinear
+  model-predictive control over eq. 2 and the pose kinematics with the actuator box as
+  constraints, by real-time Gauss–Newton iterations, batched over rows; with a Riccati
+  terminal cost wherever the LQR exists (then it is the LQR near the set point), and it
+  also serves the ``torpedo``.
 - **Zero.** ``a = 0``: the uncontrolled vehicle (the paper's simulations).
+
+This package holds the registry (:data:`CONTROLLERS`, :data:`CONTROLLER_HELP`,
+:func:`make_controller`) and the linear-design controllers; the MPC is its own module.
 """
 
 from __future__ import annotations
