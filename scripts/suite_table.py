@@ -89,7 +89,9 @@ def paired_comparisons(rows: list[dict[str, Any]]) -> None:
 
     Adds ``best`` (bool) and ``delta_vs_best`` = [mean, lo, hi] of ``return - best
     return`` over the shared episodes (95 % Student-t interval of the paired differences)
-    to every served cell, and ``tie_with_best`` when that interval contains 0.
+    to every served cell, and ``tie_with_best`` when that interval contains 0. Cells
+    merged in without their episodes' returns cannot be paired: the others are then
+    compared with the best cell that has them (``paired_reference``).
     """
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for r in rows:
@@ -97,12 +99,14 @@ def paired_comparisons(rows: list[dict[str, Any]]) -> None:
             groups.setdefault((r["task"], r["actuation"], r["obs"]), []).append(r)
     for members in groups.values():
         best = max(members, key=lambda r: r["mean_return"])
-        b = np.asarray(best["returns"])
+        paired = [r for r in members if "returns" in r]
+        ref = max(paired, key=lambda r: r["mean_return"]) if paired else None
         for r in members:
             r["best"] = r is best
-            if r is best:
-                continue
-            d = np.asarray(r["returns"]) - b
+            r["paired_reference"] = r is ref and r is not best
+            if r is ref or "returns" not in r:
+                continue  # a cell without its episodes' returns cannot be paired
+            d = np.asarray(r["returns"]) - np.asarray(ref["returns"])
             mean, lo, hi = t_interval(d)
             r["delta_vs_best"] = [mean, lo, hi]
             r["tie_with_best"] = bool(lo <= 0.0 <= hi)
@@ -197,10 +201,12 @@ def markdown(rows: list[dict[str, Any]], header: str) -> str:
             continue
         lo, hi = r["ci95"]
         if r.get("best"):
-            delta = "**best**"
-        elif "delta_vs_best" in r:
+            delta = "**best**" if "returns" in r else "best mean (not paired)"
+        elif r.get("paired_reference"):
+            delta = "best of the paired cells"
+        elif "delta_vs_best" in r:  # (blank: a cell without per-episode returns)
             d, dlo, dhi = r["delta_vs_best"]
-            delta = f"{d:.1f} [{dlo:.1f}, {dhi:.1f}]" + (" tie" if r["tie_with_best"] else "")
+            delta = f"{d:.2f} [{dlo:.2f}, {dhi:.2f}]" + (" tie" if r["tie_with_best"] else "")
         else:
             delta = ""
         lines.append(f"{head} {r['mean_return']:.1f} [{lo:.1f}, {hi:.1f}] | {delta} | "
@@ -325,8 +331,8 @@ def merge(paths: list[str], out: Path, recordings: bool, seed: int) -> int:
                 print(f"error: --merge: cell {key} is in two files", file=sys.stderr)
                 return 2
             seen.add(key)
-            rows.append({k: v for k, v in r.items()
-                         if k not in ("best", "delta_vs_best", "tie_with_best")})
+            rows.append({k: v for k, v in r.items() if k not in
+                         ("best", "delta_vs_best", "tie_with_best", "paired_reference")})
     rows = table_order(rows)
     paired_comparisons(rows)
     header = "Merged from " + str(len(paths)) + " runs: " + " | ".join(headers)
