@@ -171,8 +171,8 @@ def _episodes(shared: tuple[bytes | None, Any], seeds: list[int]) -> list[Any]:
 
 
 def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
-                    policy_name: str = "", executor: object = "local",
-                    build: Any = None) -> dict[str, Any]:
+                    policy_name: str = "", episode_returns: bool = False,
+                    executor: object = "local", build: Any = None) -> dict[str, Any]:
     """Run ``episodes`` episodes (seeds seed, seed+1, …) and compute the metrics.
 
     Args:
@@ -182,6 +182,8 @@ def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
         episodes: N >= 2.
         seed: seed of the first episode.
         policy_name: reported as ``"policy"``.
+        episode_returns: also return ``"returns"``, the list of the episodes' returns in
+            seed order (for paired comparisons of policies on the same seeds).
         executor: where the episodes run (:mod:`auv_gym.executors`): groups of episodes
             as tasks, each on its own copy of env and policy (or ``build()``'s); the
             metrics are bitwise the local run's (episode k depends on its seed only).
@@ -226,7 +228,7 @@ def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
     mean = float(r.mean())
     std = float(r.std(ddof=1))
     half = float(stats.t.ppf(0.975, episodes - 1)) * std / math.sqrt(episodes)
-    return {
+    out = {
         "policy": policy_name,
         "episodes": episodes,
         "mean_return": mean,
@@ -236,6 +238,9 @@ def evaluate_policy(env: Any, policy: Policy, episodes: int, seed: int,
         "rms_error": math.sqrt(sq_err_sum / n_steps),
         "control_energy": float(np.mean(energies)),
     }
+    if episode_returns:
+        out["returns"] = [float(v) for v in returns]
+    return out
 
 
 def _saturation_moments(mu: Any, s: Any) -> tuple[Any, Any, Any]:
