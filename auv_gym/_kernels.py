@@ -22,11 +22,12 @@ below produces the same numbers as :func:`auv_gym.dynamics.drift`.
 from __future__ import annotations
 
 import math
-from enum import IntEnum
 
 import numpy as np
 import numpy.typing as npt
 from numba import njit, prange
+
+from auv_gym._step import EM, SRA, sde_step
 
 # --- xoshiro256** -----------------------------------------------------------------------
 _U1 = np.uint64(1)
@@ -188,18 +189,6 @@ def draw_raw(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.uint64]:
 
 
 # --- the fused Monte Carlo kernel -------------------------------------------------------
-class Scheme(IntEnum):
-    """The integration schemes, one enum for the Monte Carlo kernel and the env kernel
-    (:mod:`auv_gym.envs.kernel`): Euler–Maruyama and Rößler's SRA1."""
-
-    EM = 0
-    SRA = 1
-
-
-#: plain ints of :class:`Scheme` for the compiled code
-EM = int(Scheme.EM)
-SRA = int(Scheme.SRA)
-_SQRT3 = math.sqrt(3.0)
 #: Paths integrated side by side: the step loops run over lanes, which LLVM vectorizes
 #: (and which are independent dependency chains). A chunk's last group may be partial;
 #: its missing lanes are integrated (copies of the group's last path) and discarded.
@@ -219,17 +208,15 @@ def _fill(buf, n, st):  # type: ignore[no-untyped-def]
 
 
 @njit
-def _em_steps(y, n, h, z, u, c, g):  # type: ignore[no-untyped-def]
+def _em_steps(y, n, h, z, u, c, d):  # type: ignore[no-untyped-def]
     """n Euler–Maruyama steps of size h on the lanes y (6, LANES), in place.
 
-    z holds 6 * LANES normals per step, laid out [step][component][lane].
-    x + a(x) h + g ⊙ ΔW with ΔW = √h ξ, in the operation order of integrators.em_step;
-    the drift of eq. 2 (SPEC §1) in the operation order of dynamics.drift.
+    z holds 6 * LANES normals per step, laid out [step][component][lane]; d = g √h.
+    The step is :func:`auv_gym._step.sde_step` (drift of eq. 2, SPEC §1).
     """
-    u1, u2, u3, u4, u5, u6 = u[0], u[1], u[2], u[3], u[4], u[5]
-    c4, c5, c6 = c[0], c[1], c[2]
-    g1, g2, g3, g4, g5, g6 = g[0], g[1], g[2], g[3], g[4], g[5]
-    sh = math.sqrt(h)
+    u = (u[0], u[1], u[2], u[3], u[4], u[5])
+    c = (c[0], c[1], c[2])
+    d = (d[0], d[1], d[2], d[3], d[4], d[5])
     # A trip count known only at run time (not the constant LANES) lets LLVM vectorize
     # the lane loop; with a constant it unrolls it into scalar code (3x slower).
     L = y.shape[1]
@@ -237,90 +224,52 @@ def _em_steps(y, n, h, z, u, c, g):  # type: ignore[no-untyped-def]
     for j in range(n):
         o = 6 * L * j
         for l in range(L):
-            y1, y2, y3 = r1[l], r2[l], r3[l]
-            y4, y5, y6 = r4[l], r5[l], r6[l]
-            a1 = y2 * y6 - y3 * y5 + u1
-            a2 = y3 * y4 - y1 * y6 + u2
-            a3 = y1 * y5 - y2 * y4 + u3
-            a4 = c4 * y5 * y6 + u4
-            a5 = c5 * y4 * y6 + u5
-            a6 = c6 * y4 * y5 + u6
-            r1[l] = y1 + a1 * h + g1 * (sh * z[o + l])
-            r2[l] = y2 + a2 * h + g2 * (sh * z[o + L + l])
-            r3[l] = y3 + a3 * h + g3 * (sh * z[o + 2 * L + l])
-            r4[l] = y4 + a4 * h + g4 * (sh * z[o + 3 * L + l])
-            r5[l] = y5 + a5 * h + g5 * (sh * z[o + 4 * L + l])
-            r6[l] = y6 + a6 * h + g6 * (sh * z[o + 5 * L + l])
+            r1[l], r2[l], r3[l], r4[l], r5[l], r6[l] = sde_step(
+                EM, (r1[l], r2[l], r3[l], r4[l], r5[l], r6[l]), u, c, h, d,
+                (z[o + l], z[o + L + l], z[o + 2 * L + l], z[o + 3 * L + l],
+                 z[o + 4 * L + l], z[o + 5 * L + l]), None)
 
 
 @njit
-def _sra_steps(y, n, h, z, u, c, g):  # type: ignore[no-untyped-def]
+def _sra_steps(y, n, h, z, u, c, d):  # type: ignore[no-untyped-def]
     """n SRA1 steps of size h on the lanes y (6, LANES), in place.
 
-    z holds 12 * LANES normals per step, [step][ξ1..ξ6, ζ1..ζ6][lane].
-    ΔW = √h ξ, I10 = ½ h^{3/2} (ξ + ζ/√3) (see integrators.sra1_step);
-    H2 = x + ¾ a(x) h + (3/2) g ⊙ I10 / h = x + ¾ h a(x) + ¾ √h g ⊙ (ξ + ζ/√3),
-    x_new = x + (h/3) (a(x) + 2 a(H2)) + g ⊙ ΔW. Constant factors are folded (no
-    division in the loop), so results agree with sra1_step to rounding, not bit for bit.
+    z holds 12 * LANES normals per step, [step][ξ1..ξ6, ζ1..ζ6][lane]; d = g √h.
+    The step is :func:`auv_gym._step.sde_step`.
     """
-    u1, u2, u3, u4, u5, u6 = u[0], u[1], u[2], u[3], u[4], u[5]
-    c4, c5, c6 = c[0], c[1], c[2]
-    sh = math.sqrt(h)
-    w = 0.75 * h
-    h3 = h / 3.0
-    r3_ = 1.0 / _SQRT3
-    # g ⊙ ΔW = (g √h) ξ;  (3/2) g ⊙ I10 / h = (¾ √h g) (ξ + ζ/√3)
-    d1, d2, d3, d4, d5, d6 = g[0] * sh, g[1] * sh, g[2] * sh, g[3] * sh, g[4] * sh, g[5] * sh
-    f1, f2, f3, f4, f5, f6 = 0.75 * d1, 0.75 * d2, 0.75 * d3, 0.75 * d4, 0.75 * d5, 0.75 * d6
+    u = (u[0], u[1], u[2], u[3], u[4], u[5])
+    c = (c[0], c[1], c[2])
+    d = (d[0], d[1], d[2], d[3], d[4], d[5])
     L = y.shape[1]  # run-time trip count: the lane loop vectorizes (see _em_steps)
     r1, r2, r3, r4, r5, r6 = y[0], y[1], y[2], y[3], y[4], y[5]
     for j in range(n):
         o = 12 * L * j
         for l in range(L):
-            y1, y2, y3 = r1[l], r2[l], r3[l]
-            y4, y5, y6 = r4[l], r5[l], r6[l]
-            z1, z2, z3 = z[o + l], z[o + L + l], z[o + 2 * L + l]
-            z4, z5, z6 = z[o + 3 * L + l], z[o + 4 * L + l], z[o + 5 * L + l]
-            e1, e2, e3 = z[o + 6 * L + l], z[o + 7 * L + l], z[o + 8 * L + l]
-            e4, e5, e6 = z[o + 9 * L + l], z[o + 10 * L + l], z[o + 11 * L + l]
-            a1 = y2 * y6 - y3 * y5 + u1
-            a2 = y3 * y4 - y1 * y6 + u2
-            a3 = y1 * y5 - y2 * y4 + u3
-            a4 = c4 * y5 * y6 + u4
-            a5 = c5 * y4 * y6 + u5
-            a6 = c6 * y4 * y5 + u6
-            k1 = y1 + w * a1 + f1 * (z1 + e1 * r3_)
-            k2 = y2 + w * a2 + f2 * (z2 + e2 * r3_)
-            k3 = y3 + w * a3 + f3 * (z3 + e3 * r3_)
-            k4 = y4 + w * a4 + f4 * (z4 + e4 * r3_)
-            k5 = y5 + w * a5 + f5 * (z5 + e5 * r3_)
-            k6 = y6 + w * a6 + f6 * (z6 + e6 * r3_)
-            b1 = k2 * k6 - k3 * k5 + u1
-            b2 = k3 * k4 - k1 * k6 + u2
-            b3 = k1 * k5 - k2 * k4 + u3
-            b4 = c4 * k5 * k6 + u4
-            b5 = c5 * k4 * k6 + u5
-            b6 = c6 * k4 * k5 + u6
-            r1[l] = y1 + h3 * (a1 + 2.0 * b1) + d1 * z1
-            r2[l] = y2 + h3 * (a2 + 2.0 * b2) + d2 * z2
-            r3[l] = y3 + h3 * (a3 + 2.0 * b3) + d3 * z3
-            r4[l] = y4 + h3 * (a4 + 2.0 * b4) + d4 * z4
-            r5[l] = y5 + h3 * (a5 + 2.0 * b5) + d5 * z5
-            r6[l] = y6 + h3 * (a6 + 2.0 * b6) + d6 * z6
+            r1[l], r2[l], r3[l], r4[l], r5[l], r6[l] = sde_step(
+                SRA, (r1[l], r2[l], r3[l], r4[l], r5[l], r6[l]), u, c, h, d,
+                (z[o + l], z[o + L + l], z[o + 2 * L + l], z[o + 3 * L + l],
+                 z[o + 4 * L + l], z[o + 5 * L + l]),
+                (z[o + 6 * L + l], z[o + 7 * L + l], z[o + 8 * L + l], z[o + 9 * L + l],
+                 z[o + 10 * L + l], z[o + 11 * L + l]))
 
 
 @njit
-def _steps(y, n, h, scheme, buf, st, u, c, g):  # type: ignore[no-untyped-def]
-    """n steps of size h on the lanes y, drawing the normals BLOCK_STEPS steps at a time."""
+def _steps(y, n, h, scheme, buf, st, u, c, g, d):  # type: ignore[no-untyped-def]
+    """n steps of size h on the lanes y, drawing the normals BLOCK_STEPS steps at a time.
+
+    ``d`` (6,) is scratch for g √h."""
     m = 6 * LANES if scheme == EM else 12 * LANES
+    sh = math.sqrt(h)
+    for i in range(6):
+        d[i] = g[i] * sh
     done = 0
     while done < n:
         nb = min(BLOCK_STEPS, n - done)
         _fill(buf, m * nb, st)
         if scheme == EM:
-            _em_steps(y, nb, h, buf, u, c, g)
+            _em_steps(y, nb, h, buf, u, c, d)
         else:
-            _sra_steps(y, nb, h, buf, u, c, g)
+            _sra_steps(y, nb, h, buf, u, c, d)
         done += nb
 
 
@@ -381,6 +330,7 @@ def run_chunks(
         buf = np.empty(12 * L * BLOCK_STEPS)
         y = np.empty((6, L))
         d = np.empty(6)
+        gd = np.empty(6)
         for q0 in range(p0, p1, L):
             nl = min(L, p1 - q0)  # valid lanes of this group
             for l in range(L):
@@ -390,8 +340,8 @@ def run_chunks(
             for k in range(T):
                 n = nsteps[k]
                 if n > 0:
-                    _steps(y, n - 1, dt, scheme, buf, st, u, c, g)
-                    _steps(y, 1, hlast[k], scheme, buf, st, u, c, g)
+                    _steps(y, n - 1, dt, scheme, buf, st, u, c, g, gd)
+                    _steps(y, 1, hlast[k], scheme, buf, st, u, c, g, gd)
                 for l in range(nl):
                     p = q0 + l
                     if record:

@@ -117,18 +117,20 @@ def drift(x: npt.ArrayLike, tau: npt.ArrayLike, params: VehicleParams) -> Array:
     tau = np.asarray(tau, dtype=np.float64)
     x1, x2, x3, x4, x5, x6 = np.moveaxis(x, -1, 0)
     c4, c5, c6 = params.inertia_terms
-    quad = np.stack(
+    # In the equation's order, left to right (e1 + x2 x6 - x3 x5, ...): the numba kernels'
+    # order too (auv_gym._step.drift), so the fast paths reproduce this bit for bit.
+    e1, e2, e3, e4, e5, e6 = np.moveaxis(tau * params.input_scale, -1, 0)
+    return np.stack(
         [
-            x2 * x6 - x3 * x5,
-            x3 * x4 - x1 * x6,
-            x1 * x5 - x2 * x4,
-            c4 * x5 * x6,
-            c5 * x4 * x6,
-            c6 * x4 * x5,
+            e1 + x2 * x6 - x3 * x5,
+            e2 + x3 * x4 - x1 * x6,
+            e3 + x1 * x5 - x2 * x4,
+            e4 + c4 * x5 * x6,
+            e5 + c5 * x4 * x6,
+            e6 + c6 * x4 * x5,
         ],
         axis=-1,
     )
-    return quad + tau * params.input_scale
 
 
 def jacobian(x: npt.ArrayLike, params: VehicleParams) -> Array:

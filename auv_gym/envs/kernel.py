@@ -38,7 +38,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from auv_gym._kernels import EM, SRA
+from auv_gym._step import EM, SRA, sde_step
 from auv_gym.dynamics import Array, VehicleParams
 from auv_gym.envs.rng import fill_block, fill_row
 
@@ -47,7 +47,7 @@ from auv_gym.envs.rng import fill_block, fill_row
 # lanes or in a parallel thread (with contraction into FMAs or reassociation that choice
 # would depend on how each context is vectorized), and lets a NaN propagate.
 
-#: the scheme ids of the shared enum :class:`auv_gym._kernels.Scheme`
+#: the scheme ids of the shared enum :class:`auv_gym._step.Scheme`
 SCHEME_EM = EM
 SCHEME_SRA = SRA
 
@@ -77,7 +77,6 @@ def _advance_row(
 ):  # pragma: no cover - compiled
     """Advance row i over one control step, in place (the arguments: see :func:`advance`)."""
     sqrt_h = math.sqrt(h)
-    inv_sqrt3 = 1.0 / math.sqrt(3.0)
     sra = scheme == SCHEME_SRA
     col_eta = 0
     if has_noise:
@@ -86,9 +85,6 @@ def _advance_row(
     s0, s1, s2, s3, s4, s5 = (inv_scale[0], inv_scale[1], inv_scale[2], inv_scale[3],
                               inv_scale[4], inv_scale[5])
     half_h = 0.5 * h
-    h_third = h / 3.0
-    h_two_thirds = 2.0 * h / 3.0
-    h_34 = 0.75 * h
     inv_n_sub = 1.0 / n_sub
     # below this half-angle the quaternion exponential's Taylor series is exact to round-off
     series_max2 = 0.05 * 0.05
@@ -134,46 +130,20 @@ def _advance_row(
             dist_mean[i, 5] += d5 * inv_n_sub
             e0, e1, e2 = u0 + d0 * s0, u1 + d1 * s1, u2 + d2 * s2
             e3, e4, e5 = u3 + d3 * s3, u4 + d4 * s4, u5 + d5 * s5
-        # --- SDE substep (eq. 3): drift a(x, tau) of eq. 2 ---
-        a1 = e0 + x2 * x6 - x3 * x5
-        a2 = e1 + x3 * x4 - x1 * x6
-        a3 = e2 + x1 * x5 - x2 * x4
-        a4 = e3 + c0 * x5 * x6
-        a5 = e4 + c1 * x4 * x6
-        a6 = e5 + c2 * x4 * x5
+        # --- SDE substep (eq. 3, the shared step auv_gym._step.sde_step) ---
         if has_noise:
-            w0, w1, w2 = g0 * z[i, s, 0], g1 * z[i, s, 1], g2 * z[i, s, 2]
-            w3, w4, w5 = g3 * z[i, s, 3], g4 * z[i, s, 4], g5 * z[i, s, 5]
+            z1, z2, z3 = z[i, s, 0], z[i, s, 1], z[i, s, 2]
+            z4, z5, z6 = z[i, s, 3], z[i, s, 4], z[i, s, 5]
         else:
-            w0 = w1 = w2 = w3 = w4 = w5 = 0.0
-        if sra:
-            # Rößler SRA1 (integrators.sra1_step): H2 = x + 3/4 a h + 3/2 g I10 / h
-            y1, y2, y3 = x1 + h_34 * a1, x2 + h_34 * a2, x3 + h_34 * a3
-            y4, y5, y6 = x4 + h_34 * a4, x5 + h_34 * a5, x6 + h_34 * a6
-            if has_noise:
-                # g √h (ξ + ζ/√3) · 3/4 = 3/2 g I10 / h
-                y1 += 0.75 * (w0 + g0 * z[i, s, 6] * inv_sqrt3)
-                y2 += 0.75 * (w1 + g1 * z[i, s, 7] * inv_sqrt3)
-                y3 += 0.75 * (w2 + g2 * z[i, s, 8] * inv_sqrt3)
-                y4 += 0.75 * (w3 + g3 * z[i, s, 9] * inv_sqrt3)
-                y5 += 0.75 * (w4 + g4 * z[i, s, 10] * inv_sqrt3)
-                y6 += 0.75 * (w5 + g5 * z[i, s, 11] * inv_sqrt3)
-            b1 = e0 + y2 * y6 - y3 * y5
-            b2 = e1 + y3 * y4 - y1 * y6
-            b3 = e2 + y1 * y5 - y2 * y4
-            b4 = e3 + c0 * y5 * y6
-            b5 = e4 + c1 * y4 * y6
-            b6 = e5 + c2 * y4 * y5
-            n1 = x1 + (h_third * a1 + h_two_thirds * b1) + w0
-            n2 = x2 + (h_third * a2 + h_two_thirds * b2) + w1
-            n3 = x3 + (h_third * a3 + h_two_thirds * b3) + w2
-            n4 = x4 + (h_third * a4 + h_two_thirds * b4) + w3
-            n5 = x5 + (h_third * a5 + h_two_thirds * b5) + w4
-            n6 = x6 + (h_third * a6 + h_two_thirds * b6) + w5
+            z1 = z2 = z3 = z4 = z5 = z6 = 0.0
+        if sra and has_noise:
+            v1, v2, v3 = z[i, s, 6], z[i, s, 7], z[i, s, 8]
+            v4, v5, v6 = z[i, s, 9], z[i, s, 10], z[i, s, 11]
         else:
-            # Euler–Maruyama (integrators.em_step)
-            n1, n2, n3 = x1 + a1 * h + w0, x2 + a2 * h + w1, x3 + a3 * h + w2
-            n4, n5, n6 = x4 + a4 * h + w3, x5 + a5 * h + w4, x6 + a6 * h + w5
+            v1 = v2 = v3 = v4 = v5 = v6 = 0.0
+        n1, n2, n3, n4, n5, n6 = sde_step(
+            scheme, (x1, x2, x3, x4, x5, x6), (e0, e1, e2, e3, e4, e5), (c0, c1, c2), h,
+            (g0, g1, g2, g3, g4, g5), (z1, z2, z3, z4, z5, z6), (v1, v2, v3, v4, v5, v6))
         # --- pose kinematics (kinematics.pose_substep) ---
         wx, wy, wz = 0.5 * (x4 + n4), 0.5 * (x5 + n5), 0.5 * (x6 + n6)
         x1, x2, x3, x4, x5, x6 = n1, n2, n3, n4, n5, n6
@@ -245,16 +215,12 @@ def _advance_block(
     branch (sin/cos) is applied after the vectorizable series, lane by lane.
     """
     sqrt_h = math.sqrt(h)
-    inv_sqrt3 = 1.0 / math.sqrt(3.0)
     sra = scheme == SCHEME_SRA
     col_eta = 0
     if has_noise:
         col_eta = 12 if sra else 6
     c0, c1, c2 = c[0], c[1], c[2]
     half_h = 0.5 * h
-    h_third = h / 3.0
-    h_two_thirds = 2.0 * h / 3.0
-    h_34 = 0.75 * h
     inv_n_sub = 1.0 / n_sub
     series_max2 = 0.05 * 0.05
     for l in range(BLOCK):
@@ -303,45 +269,23 @@ def _advance_block(
                 e0, e1, e2, e3, e4, e5 = u0, u1, u2, u3, u4, u5
             x1, x2, x3 = buf[_X, l], buf[_X + 1, l], buf[_X + 2, l]
             x4, x5, x6 = buf[_X + 3, l], buf[_X + 4, l], buf[_X + 5, l]
-            a1 = e0 + x2 * x6 - x3 * x5
-            a2 = e1 + x3 * x4 - x1 * x6
-            a3 = e2 + x1 * x5 - x2 * x4
-            a4 = e3 + c0 * x5 * x6
-            a5 = e4 + c1 * x4 * x6
-            a6 = e5 + c2 * x4 * x5
             if has_noise:
                 g0, g1, g2 = buf[_G, l], buf[_G + 1, l], buf[_G + 2, l]
                 g3, g4, g5 = buf[_G + 3, l], buf[_G + 4, l], buf[_G + 5, l]
-                w0, w1, w2 = g0 * zb[s, 0, l], g1 * zb[s, 1, l], g2 * zb[s, 2, l]
-                w3, w4, w5 = g3 * zb[s, 3, l], g4 * zb[s, 4, l], g5 * zb[s, 5, l]
+                z1, z2, z3 = zb[s, 0, l], zb[s, 1, l], zb[s, 2, l]
+                z4, z5, z6 = zb[s, 3, l], zb[s, 4, l], zb[s, 5, l]
             else:
                 g0 = g1 = g2 = g3 = g4 = g5 = 0.0
-                w0 = w1 = w2 = w3 = w4 = w5 = 0.0
-            if sra:
-                y1, y2, y3 = x1 + h_34 * a1, x2 + h_34 * a2, x3 + h_34 * a3
-                y4, y5, y6 = x4 + h_34 * a4, x5 + h_34 * a5, x6 + h_34 * a6
-                if has_noise:
-                    y1 += 0.75 * (w0 + g0 * zb[s, 6, l] * inv_sqrt3)
-                    y2 += 0.75 * (w1 + g1 * zb[s, 7, l] * inv_sqrt3)
-                    y3 += 0.75 * (w2 + g2 * zb[s, 8, l] * inv_sqrt3)
-                    y4 += 0.75 * (w3 + g3 * zb[s, 9, l] * inv_sqrt3)
-                    y5 += 0.75 * (w4 + g4 * zb[s, 10, l] * inv_sqrt3)
-                    y6 += 0.75 * (w5 + g5 * zb[s, 11, l] * inv_sqrt3)
-                b1 = e0 + y2 * y6 - y3 * y5
-                b2 = e1 + y3 * y4 - y1 * y6
-                b3 = e2 + y1 * y5 - y2 * y4
-                b4 = e3 + c0 * y5 * y6
-                b5 = e4 + c1 * y4 * y6
-                b6 = e5 + c2 * y4 * y5
-                n1 = x1 + (h_third * a1 + h_two_thirds * b1) + w0
-                n2 = x2 + (h_third * a2 + h_two_thirds * b2) + w1
-                n3 = x3 + (h_third * a3 + h_two_thirds * b3) + w2
-                n4 = x4 + (h_third * a4 + h_two_thirds * b4) + w3
-                n5 = x5 + (h_third * a5 + h_two_thirds * b5) + w4
-                n6 = x6 + (h_third * a6 + h_two_thirds * b6) + w5
+                z1 = z2 = z3 = z4 = z5 = z6 = 0.0
+            if sra and has_noise:
+                v1, v2, v3 = zb[s, 6, l], zb[s, 7, l], zb[s, 8, l]
+                v4, v5, v6 = zb[s, 9, l], zb[s, 10, l], zb[s, 11, l]
             else:
-                n1, n2, n3 = x1 + a1 * h + w0, x2 + a2 * h + w1, x3 + a3 * h + w2
-                n4, n5, n6 = x4 + a4 * h + w3, x5 + a5 * h + w4, x6 + a6 * h + w5
+                v1 = v2 = v3 = v4 = v5 = v6 = 0.0
+            n1, n2, n3, n4, n5, n6 = sde_step(
+                scheme, (x1, x2, x3, x4, x5, x6), (e0, e1, e2, e3, e4, e5), (c0, c1, c2),
+                h, (g0, g1, g2, g3, g4, g5), (z1, z2, z3, z4, z5, z6),
+                (v1, v2, v3, v4, v5, v6))
             wx, wy, wz = 0.5 * (x4 + n4), 0.5 * (x5 + n5), 0.5 * (x6 + n6)
             buf[_X, l], buf[_X + 1, l], buf[_X + 2, l] = n1, n2, n3
             buf[_X + 3, l], buf[_X + 4, l], buf[_X + 5, l] = n4, n5, n6
@@ -408,11 +352,6 @@ def _transpose_block(z, i0, zb):  # pragma: no cover - compiled
         for s in range(zb.shape[0]):
             for j in range(zb.shape[1]):
                 zb[s, j, l] = z[i0 + l, s, j]
-
-    for l in range(BLOCK):
-        for s in range(zb.shape[0]):
-            for j in range(zb.shape[1]):
-                z[i0 + l, s, j] = zb[s, j, l]
 
 @njit(cache=True)
 def advance(
