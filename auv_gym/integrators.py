@@ -92,8 +92,9 @@ def brownian_increments(
 
 SCHEMES = ("em", "sra")
 BACKENDS = ("numba", "numpy")
-#: Paths per chunk of the numba kernel; each chunk has its own generator, so results
-#: depend on (seed, n_paths), never on threads. Changing it changes the random stream.
+#: Paths per chunk of the numba kernel (its unit of parallel work and of the ordered
+#: merge of statistics); each path has its own generator, so results depend on (seed,
+#: n_paths), never on threads.
 NUMBA_CHUNK = 128
 #: Paths per chunk of the numpy backend (one vectorized step covers a whole chunk).
 NUMPY_CHUNK = 8192
@@ -424,21 +425,22 @@ def _progress_bar(enabled: bool, total: int, desc: str):  # type: ignore[no-unty
     return tqdm(total=total, desc=desc, unit="path", file=sys.stderr, leave=False)
 
 
-def chunk_states(entropy: int, n_chunks: int, first: int = 0) -> npt.NDArray[np.uint64]:
-    """xoshiro256** states of the numba kernel's chunks ``first .. first + n_chunks - 1``,
-    (n_chunks, 4) uint64.
+def stream_states(entropy: int, n: int, first: int = 0) -> npt.NDArray[np.uint64]:
+    """xoshiro256++ states of the numba kernel's paths ``first .. first + n - 1``,
+    (n, 4) uint64 (the seed contract of :mod:`auv_gym._rng`).
 
-    Chunk c's state is words 4c .. 4c+3 of PCG64(SeedSequence(entropy)): a random
-    256-bit point of xoshiro's period 2²⁵⁶ - 1 per chunk (streams of any practical length
-    cannot overlap), a function of (entropy, c) only, so the first paths of a run do not
-    change when n_paths grows. ``first`` jumps ahead with PCG64's ``advance`` (exactly as
-    if the words before had been drawn), so a run needs the states of one block at a time.
+    Path p's state is words 4p .. 4p+3 of PCG64(SeedSequence(entropy)): a random 256-bit
+    point of xoshiro's period 2²⁵⁶ - 1 per path (streams of any practical length cannot
+    overlap), a function of (entropy, p) only, so a path does not change when n_paths
+    grows or the thread count changes. ``first`` jumps ahead with PCG64's ``advance``
+    (exactly as if the words before had been drawn), so a run needs the states of one
+    block at a time.
     """
     bitgen = np.random.PCG64(np.random.SeedSequence(entropy))
     if first:
         bitgen.advance(4 * first)
-    raw = bitgen.random_raw(4 * n_chunks)
-    states = np.ascontiguousarray(raw.reshape(n_chunks, 4), dtype=np.uint64)
+    raw = bitgen.random_raw(4 * n)
+    states = np.ascontiguousarray(raw.reshape(n, 4), dtype=np.uint64)
     states[np.all(states == 0, axis=1), 0] = 1  # the one forbidden state (p = 2⁻²⁵⁶)
     return states
 
@@ -466,7 +468,8 @@ def _run_numba(pb: _Problem, record: bool, progress: bool) -> tuple[Array, Array
     try:
         for c0 in range(0, n_chunks, block):
             c1 = min(c0 + block, n_chunks)
-            states = chunk_states(pb.entropy, c1 - c0, c0)
+            p0, p1 = c0 * NUMBA_CHUNK, min(c1 * NUMBA_CHUNK, pb.n_paths)
+            states = stream_states(pb.entropy, p1 - p0, p0)
             _kernels.run_chunks(pb.x0, u, c, g, pb.nsteps, pb.hlast, pb.dt, scheme,
                                 states, c0, NUMBA_CHUNK, pb.n_paths, record, out, count,
                                 mean, m2)

@@ -18,15 +18,34 @@ Memory: the peak of Python/numpy allocations during each run (tracemalloc; numba
 allocations inside the kernel are not traced, they are O(T) per chunk), and the
 process's maximum resident set size at the end (resource.getrusage).
 
-Targets (from the project's issue): fast EM >= 6x the numpy EM loop, fast SRA1 >= 3x.
+Then, at 10⁵ paths, the random numbers alone: the RNG-limited ceiling of each scheme
+(the kernel's own parallel loop, chunks, lanes, step blocks and generator, drawing exactly
+the normals the scheme needs, 6 or 12 per path-step, with no arithmetic on them:
+``auv_gym._kernels.draw_only``) and each fast scheme's rate as a fraction of it; and the
+cost of one normal on all numba threads for three generators drawn the same way (chunks
+in parallel, 1,152 normals per fill): the kernels' xoshiro256++ + ziggurat (one stream per
+path, stream by stream), the previous xoshiro256** + ziggurat (one stream per chunk, the
+generator before this change), and xoshiro256++ + Box–Muller drawn across SIMD lanes
+(``auv_gym._rng.fill_lanes_bm``, the vectorized alternative).
 
-Usage: ``python scripts/bench_sde.py [--quick] [--repeat K]``
+``--baseline DIR`` also times the fast EM and SRA1 paths of another tree (e.g. ``DIR`` =
+``git archive <commit> auv_gym | tar -x -C DIR``) in a subprocess, interleaved with this
+tree's rounds, so before and after are measured side by side in one run. The load average
+is printed at the start and at the end (the machine may be shared).
+
+Targets (from the project's issues): fast EM >= 6x the numpy EM loop, fast SRA1 >= 3x;
+EM and SRA1 >= 85% of their RNG-limited ceiling.
+
+Usage: ``python scripts/bench_sde.py [--quick] [--repeat K] [--baseline DIR]``
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import resource
+import subprocess
 import sys
 import time
 import tracemalloc
@@ -34,9 +53,18 @@ from collections.abc import Callable
 
 import numba
 import numpy as np
+from numba import njit, prange
 
+from auv_gym import _kernels, _rng
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0
-from auv_gym.integrators import brownian_increments, em_step, simulate, sra1_step
+from auv_gym.integrators import (
+    NUMBA_CHUNK,
+    brownian_increments,
+    em_step,
+    simulate,
+    sra1_step,
+    stream_states,
+)
 from auv_gym.noise import PAPER_HIGH
 
 DT = 0.01
@@ -96,10 +124,120 @@ def measure(methods: list[tuple[str, Callable[[int, int], object]]], n: int, ste
     return out
 
 
+FILL = 1152  # normals per fill in the generator comparison (EM's 4 steps x 6 x 48)
+
+
+@njit(parallel=True, cache=True)
+def _per_chunk_starstar(states, fills):  # type: ignore[no-untyped-def]
+    """The previous generator: one xoshiro256** stream per chunk, scalar ziggurat."""
+    acc = np.zeros(states.shape[0])
+    for b in prange(states.shape[0]):
+        s0, s1, s2, s3 = states[b, 0], states[b, 1], states[b, 2], states[b, 3]
+        buf = np.empty(FILL)
+        for _ in range(fills):
+            for i in range(FILL):
+                buf[i], s0, s1, s2, s3 = _rng.normal_ss(s0, s1, s2, s3)
+            acc[b] += buf[0]
+    return acc.sum()
+
+
+@njit(parallel=True, cache=True)
+def _per_chunk_columns(states, fills):  # type: ignore[no-untyped-def]
+    """The kernels' generator: streams of 64 paths, stream by stream (fill_columns)."""
+    acc = np.zeros(states.shape[0])
+    for b in prange(states.shape[0]):
+        st = states[b].copy()
+        buf = np.empty((FILL // st.shape[1], st.shape[1]))
+        for _ in range(fills):
+            _rng.fill_columns(st, buf, 0, buf.shape[0])
+            acc[b] += buf[0, 0]
+    return acc.sum()
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def _per_chunk_bm(states, fills):  # type: ignore[no-untyped-def]
+    """xoshiro256++ + Box–Muller across 64 SIMD lanes (fill_lanes_bm)."""
+    acc = np.zeros(states.shape[0])
+    for b in prange(states.shape[0]):
+        st = states[b].copy()
+        buf = np.empty((FILL // st.shape[1], st.shape[1]))
+        for _ in range(fills):
+            _rng.fill_lanes_bm(st, buf, 0, buf.shape[0])
+            acc[b] += buf[0, 0]
+    return acc.sum()
+
+
+def generator_costs(total: int, repeat: int) -> dict[str, float]:
+    """ns per normal (wall, all numba threads) of the three generators, best of repeat,
+    interleaved; 64 parallel work items as the kernel's chunks."""
+    lanes = _kernels.LANES
+    ss = stream_states(7, 64)
+    cols = np.ascontiguousarray(stream_states(7, 64 * lanes).reshape(64, lanes, 4)
+                                .transpose(0, 2, 1))
+    fills = max(1, total // (64 * FILL))
+    fns = {"xoshiro256** + ziggurat, per chunk (before)": (_per_chunk_starstar, ss),
+           "xoshiro256++ + ziggurat, per path (kernels)": (_per_chunk_columns, cols),
+           "xoshiro256++ + Box-Muller, SIMD lanes": (_per_chunk_bm, cols)}
+    for fn, st in fns.values():
+        fn(st.copy(), 1)
+    best = dict.fromkeys(fns, np.inf)
+    for _ in range(repeat):
+        for name, (fn, st) in fns.items():
+            t0 = time.perf_counter()
+            fn(st.copy(), fills)
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return {k: v / (64 * FILL * fills) * 1e9 for k, v in best.items()}
+
+
+def ceiling(n: int, steps: int, per_step: int, repeat: int) -> float:
+    """Path-steps/s of the kernel's parallel loop drawing only the normals (best of repeat)."""
+    states = stream_states(1, n)
+    _kernels.draw_only(states, NUMBA_CHUNK, 256, 4, per_step)
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        _kernels.draw_only(states, NUMBA_CHUNK, n, steps, per_step)
+        best = min(best, time.perf_counter() - t0)
+    return n * steps / best
+
+
+_BASELINE = """
+import json, sys, time
+import numpy as np
+from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0
+from auv_gym.integrators import simulate
+from auv_gym.noise import PAPER_HIGH
+n, steps = int(sys.argv[1]), int(sys.argv[2])
+out = {}
+for scheme in ("em", "sra"):
+    simulate(PAPER_VEHICLE, PAPER_HIGH, PAPER_X0, np.zeros(6), [0.1], 256, dt=0.01,
+             scheme=scheme, seed=1, backend="numba")
+    t0 = time.perf_counter()
+    simulate(PAPER_VEHICLE, PAPER_HIGH, PAPER_X0, np.zeros(6), [steps * 0.01], n, dt=0.01,
+             scheme=scheme, seed=1, backend="numba")
+    out[scheme] = n * steps / (time.perf_counter() - t0)
+print(json.dumps(out))
+"""
+
+
+def baseline_rates(tree: str, n: int, steps: int) -> dict[str, float]:
+    """Fast EM / SRA1 path-steps/s of the package in ``tree`` (a subprocess, warm)."""
+    env = {**os.environ, "PYTHONPATH": os.path.abspath(tree)}
+    res = subprocess.run([sys.executable, "-c", _BASELINE, str(n), str(steps)], env=env,
+                         capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def load() -> str:
+    return "load average " + ", ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="10x fewer steps, one repeat")
     ap.add_argument("--repeat", type=int, default=3, help="runs per figure (best kept)")
+    ap.add_argument("--baseline", metavar="DIR", help="also time this tree's fast paths "
+                    "(a directory holding an auv_gym package), interleaved")
     args = ap.parse_args(argv)
     repeat = 1 if args.quick else max(1, args.repeat)
     path_steps = 2_000_000 if args.quick else 10_000_000
@@ -110,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     jit = time.perf_counter() - t0
 
     print("SDE benchmark: paper vehicle, paper-high noise (eq. 10), tau = 0, dt = 0.01 s")
+    print(f"start: {load()} ({os.cpu_count()} CPUs)")
     print(f"numpy {np.__version__}, numba {numba.__version__}, numba threads = "
           f"{numba.get_num_threads()}; timings warm (first kernel calls incl. JIT "
           f"compile or cache load: {jit:.1f} s, excluded); best of {repeat}")
@@ -124,6 +263,7 @@ def main(argv: list[str] | None = None) -> int:
         steps = max(10, path_steps // n)
         results = measure(methods, n, steps, repeat)
         base = results[0][0]
+        base100k = base
         for (name, _), (rate, cores, peak) in zip(methods, results):
             ratios[(n, name)] = rate / base
             print(f"{n:>7} {steps:>6}  {name:<20} {rate:>13.3e} {rate / base:>10.2f}x "
@@ -137,7 +277,44 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {n:>7} paths: EM {em:.1f}x ({'met' if em >= 6 else 'NOT met'}), "
               f"SRA1 {sra:.1f}x ({'met' if sra >= 3 else 'NOT met'}); SRA1 vs numpy SRA1 "
               f"loop {sra / ratios[(n, 'numpy SRA1 loop')]:.1f}x")
+
+    n = 100_000
+    steps = max(10, path_steps // n)
+    print(f"\nRNG-limited ceiling at {n} paths x {steps} steps (the kernel's loop drawing "
+          "only the normals), best of", repeat)
+    for name, per in (("fast EM (numba)", 6), ("fast SRA1 (numba)", 12)):
+        cap = ceiling(n, steps, per, repeat)
+        rate = ratios[(n, name)] * base100k
+        print(f"  {name:<18} ceiling {cap:.3e} path-steps/s ({per} normals/step); "
+              f"kernel {rate:.3e} = {rate / cap:.0%} of it (target >= 85%: "
+              f"{'met' if rate >= 0.85 * cap else 'NOT met'})")
+    print("\nns per normal, all numba threads, best of", repeat)
+    costs = generator_costs(4 * path_steps, repeat)
+    ref = costs["xoshiro256** + ziggurat, per chunk (before)"]
+    for name, ns in costs.items():
+        print(f"  {name:<46} {ns:6.3f} ns  ({ref / ns:.2f}x the previous generator)")
+    if args.baseline:
+        print(f"\nbefore/after at {n} paths x {steps} steps, interleaved, best of {repeat}: "
+              f"baseline = {args.baseline}")
+        best = {"before": {"em": 0.0, "sra": 0.0}, "after": {"em": 0.0, "sra": 0.0}}
+        for _ in range(repeat):
+            b = baseline_rates(args.baseline, n, steps)
+            a = {sch: n * steps / _timed(fast(sch), n, steps) for sch in ("em", "sra")}
+            for k, v in (("before", b), ("after", a)):
+                for sch in ("em", "sra"):
+                    best[k][sch] = max(best[k][sch], v[sch])
+        for sch, label in (("em", "EM"), ("sra", "SRA1")):
+            bb, aa = best["before"][sch], best["after"][sch]
+            print(f"  fast {label:<5} before {bb:.3e}  after {aa:.3e}  after/before "
+                  f"{aa / bb:.2f}")
+    print(f"end: {load()}")
     return 0
+
+
+def _timed(fn: Callable[[int, int], object], n: int, steps: int) -> float:
+    t0 = time.perf_counter()
+    fn(n, steps)
+    return time.perf_counter() - t0
 
 
 if __name__ == "__main__":

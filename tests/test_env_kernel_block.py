@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auv_gym._kernels import draw_normals
+from auv_gym._rng import draw_normals
 from auv_gym.envs.config import StabilizeConfig
 from auv_gym.envs.kernel import BLOCK, advance, advance_streams
 from auv_gym.envs.rng import ZIGGURAT_R, fill_block, fill_rows, seed_streams
@@ -62,13 +62,13 @@ def test_block_rows_equal_single_rows(kw, record):
 
 def test_fill_block_is_the_generators_stream_lane_last():
     """The lane-wise fill gives each stream the variates of the generator's own draw loop
-    (``_kernels.draw_normals``), in order, its rare ziggurat branch (wedges and the tail
+    (``_rng.draw_normals``), in order, its rare ziggurat branch (wedges and the tail
     beyond ZIGGURAT_R) included."""
     rng = np.random.default_rng(11)
     s = seed_streams(rng, BLOCK + 2)
     zb = np.empty((500, 20, BLOCK))
     s_blk = s.copy()
-    fill_block(s_blk, 2, zb, np.empty((4, BLOCK), np.uint64), np.empty(BLOCK, np.uint64))
+    fill_block(s_blk, 2, zb, np.empty((4, BLOCK), np.uint64))
     for l in range(BLOCK):
         st = s[2 + l].copy()
         np.testing.assert_array_equal(zb[:, :, l].ravel(), draw_normals(st, 500 * 20))

@@ -1,4 +1,4 @@
-"""The vector env's per-row random streams (xoshiro256** + ziggurat): the N(0, 1) law,
+"""The vector env's per-row random streams (xoshiro256++ + ziggurat): the N(0, 1) law,
 independence of rows, seeding, and the stream-driven kernel against the z-driven one."""
 
 from __future__ import annotations

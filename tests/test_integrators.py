@@ -2,7 +2,7 @@
 
 Every oracle here is independent of the code under test: exact identities of SPEC §1,
 a very fine solution on the same Brownian path (strong order), np.cov of the raw paths,
-the reference numpy steps, scipy's normal law, and a pure-Python xoshiro256**.
+the reference numpy steps and scipy's normal law (the generator itself: tests/test_rng.py).
 Monte Carlo comparisons use their standard error (SE) with the stated n-sigma bound;
 all seeds are fixed, so the suite is deterministic.
 """
@@ -15,7 +15,7 @@ import pytest
 from scipy import stats
 from scipy.integrate import solve_ivp
 
-from auv_gym import _kernels, integrators
+from auv_gym import _rng, integrators
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0, VehicleParams, drift
 from auv_gym.integrators import (
     SimulationResult,
@@ -50,50 +50,9 @@ def _quadratic_weights(params: VehicleParams) -> dict[str, np.ndarray]:
 # The kernel's random numbers
 # --------------------------------------------------------------------------------------
 
-def _xoshiro_reference(state: list[int], n: int) -> list[int]:
-    """xoshiro256** transcribed from Blackman & Vigna's reference C code."""
-    mask = (1 << 64) - 1
-    s = list(state)
-
-    def rotl(x: int, k: int) -> int:
-        return ((x << k) | (x >> (64 - k))) & mask
-
-    out = []
-    for _ in range(n):
-        out.append((rotl((s[1] * 5) & mask, 7) * 9) & mask)
-        t = (s[1] << 17) & mask
-        s[2] ^= s[0]
-        s[3] ^= s[1]
-        s[1] ^= s[2]
-        s[0] ^= s[3]
-        s[2] ^= t
-        s[3] = rotl(s[3], 45)
-    return out
-
-
-def test_xoshiro_matches_reference_implementation() -> None:
-    seed = np.random.SeedSequence(7).generate_state(4, np.uint64)
-    got = _kernels.draw_raw(seed.copy(), 50)
-    assert [int(v) for v in got] == _xoshiro_reference([int(v) for v in seed], 50)
-
-
-def test_ziggurat_tables_match_numpy_constants() -> None:
-    # Entries of numpy's ziggurat_constants.h (ki_double, wi_double, fi_double), computed
-    # there independently (the 254-step recursion leaves ~1e-14 relative differences).
-    numpy_ki = {0: 0x000EF33D8025EF6A, 2: 0x000C08BE98FBC6A8, 3: 0x000DA354FABD8142}
-    for i, v in numpy_ki.items():
-        assert abs(int(_kernels.ZIG_KI[i]) - v) <= 1e-13 * v, i
-    assert _kernels.ZIG_KI[1] == 0
-    numpy_wi = {0: 8.68362706080130616677e-16, 254: 7.65893637080557275482e-16,
-                255: 8.11384933765648418565e-16}
-    for i, v in numpy_wi.items():
-        assert _kernels.ZIG_WI[i] == pytest.approx(v, rel=1e-13), i
-    assert _kernels.ZIG_FI[0] == 1.0
-    assert _kernels.ZIG_FI[255] == pytest.approx(np.exp(-0.5 * _kernels.ZIG_R**2), rel=1e-15)
-
-
 def test_kernel_normals_follow_the_normal_law() -> None:
-    z = _kernels.draw_normals(np.random.SeedSequence(3).generate_state(4, np.uint64), 2_000_000)
+    """The kernels' generator (xoshiro256++ + ziggurat, auv_gym._rng), one stream."""
+    z = _rng.draw_normals(np.random.SeedSequence(3).generate_state(4, np.uint64), 2_000_000)
     n = z.size
     assert abs(z.mean()) < N_SIGMA / np.sqrt(n)
     assert abs(z.var() - 1.0) < N_SIGMA * np.sqrt(2.0 / n)
@@ -101,7 +60,7 @@ def test_kernel_normals_follow_the_normal_law() -> None:
     assert abs(stats.kurtosis(z)) < N_SIGMA * np.sqrt(24.0 / n)
     assert stats.kstest(z[:200_000], "norm").pvalue > 1e-3
     # The tail branch (beyond r = 3.654) and a central band, against binomial SEs.
-    for lo in (_kernels.ZIG_R, 4.5, 1.0):
+    for lo in (_rng.ZIG_R, 4.5, 1.0):
         p = 2.0 * stats.norm.sf(lo)
         frac = np.mean(np.abs(z) > lo)
         assert abs(frac - p) < N_SIGMA * np.sqrt(p * (1 - p) / n), lo

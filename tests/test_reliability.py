@@ -23,10 +23,10 @@ from auv_gym.integrators import (
     NumericalWarning,
     TooLargeError,
     UnstableStepError,
-    chunk_states,
     propagate,
     sample_paths,
     simulate,
+    stream_states,
 )
 from auv_gym.noise import NOISE_FREE, PAPER_LOW
 
@@ -90,9 +90,9 @@ def test_paths_beyond_memory_or_a_day_are_refused(
 
 
 def test_block_states_are_the_slices_of_the_whole_run() -> None:
-    whole = chunk_states(123, 50)
+    whole = stream_states(123, 50)
     for first, n in ((0, 7), (7, 13), (49, 1)):
-        np.testing.assert_array_equal(chunk_states(123, n, first), whole[first:first + n])
+        np.testing.assert_array_equal(stream_states(123, n, first), whole[first:first + n])
 
 
 def test_blocks_sized_by_work_keep_the_numbers(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -13,10 +13,10 @@ against those references.
 Random numbers: :func:`advance` (the single env) takes every standard normal of the
 control step in ``z``, drawn by the caller in one ``self.np_random.standard_normal``
 call; :func:`advance_streams` (the vector env) draws each row's normals from that row's
-xoshiro256** stream (:mod:`auv_gym.envs.rng`) just before advancing it. Both advance the
+xoshiro256++ stream (:mod:`auv_gym.envs.rng`) just before advancing it. Both advance the
 rows in blocks of :data:`BLOCK` rows, the loops over a block's rows innermost
-(:func:`_advance_block`, which the compiler runs in SIMD lanes; the streams of a block are
-drawn lane-wise too, :func:`~auv_gym.envs.rng.fill_block`), and the rows after the last full
+(:func:`_advance_block`, which the compiler runs in SIMD lanes; a block's streams fill a
+lane-last buffer, :func:`~auv_gym.envs.rng.fill_block`), and the rows after the last full
 block with the per-row code :func:`_advance_row`; the two are the same arithmetic in the
 same order and give the same bits.
 
@@ -397,7 +397,7 @@ def advance_streams(
 ):  # pragma: no cover - compiled
     """:func:`advance`, each row first drawing its normals from its own random stream.
 
-    Used by the vector env: ``streams`` (N, 4) uint64 are the per-row xoshiro256** states
+    Used by the vector env: ``streams`` (N, 4) uint64 are the per-row xoshiro256++ states
     of :mod:`auv_gym.envs.rng` (updated). Row i's result depends only on row i's inputs
     and stream, and equals :func:`advance`'s with ``z[i]`` filled from that stream
     (:func:`~auv_gym.envs.rng.fill_row`). Here ``z`` is scratch: the rows after the last
@@ -410,10 +410,9 @@ def advance_streams(
     zb = np.empty((n_sub, z.shape[2], BLOCK))
     buf = np.empty((_NVAR, BLOCK))
     st = np.empty((4, BLOCK), dtype=np.uint64)
-    raw = np.empty(BLOCK, dtype=np.uint64)
     for b in range(nb):
         i0 = b * BLOCK
-        fill_block(streams, i0, zb, st, raw)
+        fill_block(streams, i0, zb, st)
         _advance_block(i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel,
                        scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record, buf)
     for i in range(nb * BLOCK, n):
@@ -440,8 +439,7 @@ def advance_streams_parallel(
         zb = np.empty((n_sub, z.shape[2], BLOCK))
         buf = np.empty((_NVAR, BLOCK))
         st = np.empty((4, BLOCK), dtype=np.uint64)
-        raw = np.empty(BLOCK, dtype=np.uint64)
-        fill_block(streams, i0, zb, st, raw)
+        fill_block(streams, i0, zb, st)
         _advance_block(i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel,
                        scheme, has_noise, ou_a, ou_b, has_dist, dist_mean, traj, record, buf)
     for i in range(nb * BLOCK, n):

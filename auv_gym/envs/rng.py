@@ -1,4 +1,4 @@
-"""Per-row random streams for the native vector env: xoshiro256** with a ziggurat normal.
+"""Per-row random streams for the native vector env: xoshiro256++ with a ziggurat normal.
 
 The vector env needs ~10⁵ standard normals per control step (1,024 rows × 10 substeps ×
 12), which a single ``np.random.Generator`` serializes. Here each row owns a stream, so
@@ -6,7 +6,7 @@ rows can be filled independently (and in parallel) with results that do not depe
 thread scheduling. Every stream is seeded from the env's ``self.np_random`` (64-bit words
 drawn with ``Generator.integers``), so seeding still goes only through ``self.np_random``.
 
-The generator is the SDE fast path's (:mod:`auv_gym._kernels`): xoshiro256** (Blackman &
+The generator is the Monte Carlo kernel's (:mod:`auv_gym._rng`): xoshiro256++ (Blackman &
 Vigna, ACM TOMS 47 (2021)) for the bits and the 256-layer, 52-bit ziggurat of Marsaglia &
 Tsang (J. Stat. Softw. 5 (2000)) in the form NumPy's ``Generator.standard_normal`` uses;
 one implementation serves both. A state must not be all zero.
@@ -20,25 +20,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from auv_gym._kernels import (
-    _MASK52,
-    _U1,
-    _U8,
-    _U255,
-    ZIG_KI,
-    ZIG_R,
-    ZIG_WI,
-    _next,
-    _normal,
-    _normal_slow,
-)
+from auv_gym._rng import ZIG_R, fill_columns, normal_pp
 
 #: Right edge of the ziggurat's base layer (beyond it the tail algorithm draws).
 ZIGGURAT_R = ZIG_R
 
 
 def seed_streams(rng: np.random.Generator, rows: int) -> np.ndarray:
-    """(rows, 4) uint64 xoshiro256** states drawn from ``rng`` (never all zero)."""
+    """(rows, 4) uint64 xoshiro256++ states drawn from ``rng`` (never all zero)."""
     s = rng.integers(0, np.iinfo(np.uint64).max, size=(rows, 4), dtype=np.uint64,
                      endpoint=True)
     zero = ~s.any(axis=1)
@@ -52,7 +41,7 @@ def fill_row(state, i, out):  # pragma: no cover - compiled
     s0, s1, s2, s3 = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
     for a in range(out.shape[0]):
         for b in range(out.shape[1]):
-            out[a, b], s0, s1, s2, s3 = _normal(s0, s1, s2, s3)
+            out[a, b], s0, s1, s2, s3 = normal_pp(s0, s1, s2, s3)
     state[i, 0], state[i, 1], state[i, 2], state[i, 3] = s0, s1, s2, s3
 
 
@@ -64,49 +53,19 @@ def fill_rows(state, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always")
-def fill_block(state, i0, zb, st, raw):  # pragma: no cover - compiled
+def fill_block(state, i0, zb, st):  # pragma: no cover - compiled
     """Fill zb (A, B, L) with normals of streams i0, ..., i0 + L - 1: ``zb[a, b, l]`` gets
     stream i0 + l's normals in the order of :func:`fill_row` into a (A, B) array.
 
-    The same variates as :func:`fill_row` row by row (the same :func:`_normal`, split): for
-    each (a, b), the ziggurat's fast path runs over the L streams in one loop without a
-    call (the compiler runs the streams in SIMD lanes), then the few streams that missed
-    the fast path (about 0.7% each) finish with the ziggurat's rare branch. ``st`` (4, L)
-    and ``raw`` (L,) uint64 are scratch; state (N, 4) is updated.
+    The same variates as :func:`fill_row` row by row (the generator's
+    :func:`~auv_gym._rng.fill_columns`, each stream's state in registers, writing its lane
+    of the lane-last buffer). ``st`` (4, L) uint64 is scratch; state (N, 4) is updated.
     """
     nl = zb.shape[2]
-    ki, wi = ZIG_KI, ZIG_WI
     for l in range(nl):
         for q in range(4):
             st[q, l] = state[i0 + l, q]
-    for a in range(zb.shape[0]):
-        for b in range(zb.shape[1]):
-            slow = False
-            for l in range(nl):
-                r, s0, s1, s2, s3 = _next(st[0, l], st[1, l], st[2, l], st[3, l])
-                st[0, l], st[1, l], st[2, l], st[3, l] = s0, s1, s2, s3
-                raw[l] = r
-                idx = np.intp(r & _U255)
-                r = r >> _U8
-                rabs = (r >> _U1) & _MASK52
-                x = np.float64(np.int64(rabs)) * wi[idx]
-                if (r & _U1) != 0:
-                    x = -x
-                zb[a, b, l] = x
-                slow |= rabs >= ki[idx]
-            if slow:
-                for l in range(nl):
-                    r = raw[l]
-                    idx = np.intp(r & _U255)
-                    r = r >> _U8
-                    rabs = (r >> _U1) & _MASK52
-                    if rabs >= ki[idx]:
-                        x = np.float64(np.int64(rabs)) * wi[idx]
-                        if (r & _U1) != 0:
-                            x = -x
-                        zb[a, b, l], s0, s1, s2, s3 = _normal_slow(
-                            idx, rabs, x, st[0, l], st[1, l], st[2, l], st[3, l])
-                        st[0, l], st[1, l], st[2, l], st[3, l] = s0, s1, s2, s3
+    fill_columns(st, zb.reshape(zb.shape[0] * zb.shape[1], nl), 0, zb.shape[0] * zb.shape[1])
     for l in range(nl):
         for q in range(4):
             state[i0 + l, q] = st[q, l]

@@ -10,7 +10,7 @@ parallel threads).
 
 Randomness: ``reset(seed=...)`` seeds ``self.np_random``, which draws the initial states,
 the disturbance's start, the sensors' first noise and, at every ``reset()``, one
-xoshiro256** stream per row (:mod:`auv_gym.envs.rng`); each row's SDE, OU and sensor
+xoshiro256++ stream per row (:mod:`auv_gym.envs.rng`); each row's SDE, OU and sensor
 normals come from its own stream (which continues across autoresets), so results do not
 depend on the thread schedule. Rows are statistically, not bitwise, equal to single envs
 (which draw from their own ``np_random``): the same seed gives different episodes in the

@@ -1,0 +1,473 @@
+"""The random number generators of the numba kernels (private).
+
+The generator of the Monte Carlo kernel (:mod:`auv_gym._kernels`) and of the native vector
+env (:mod:`auv_gym.envs.rng`): **xoshiro256++** (Blackman & Vigna, "Scrambled linear
+pseudorandom number generators", ACM TOMS 47 (2021); reference C code transcribed) for the
+bits and the **Box–Muller** transform (Box & Muller, Ann. Math. Statist. 29 (1958)) for the
+normal law, drawn across SIMD lanes.
+
+Why this pair: :func:`fill_lanes` advances L independent streams (one per path or env row)
+in one loop whose body has no call, no table and no branch, so the compiler runs the
+streams in the vector unit's lanes. xoshiro256++ is adds, shifts, rotations and xors (no
+multiply, unlike xoshiro256**). A ziggurat needs table look-ups, which in SIMD lanes are
+gathers: on this project's machine each gathered table entry cost about 3 ns, more than a
+whole scalar ziggurat draw (measured), so a lane-wise ziggurat was slower than the scalar
+one. Box–Muller needs log, sqrt, sin and cos instead: sqrt is an instruction; log, sin and
+cos are evaluated here with fdlibm's polynomials (e_log.c, k_sin.c, k_cos.c), branch-free,
+so they vectorize too.
+
+One pair of normals from two 64-bit outputs r1, r2 of a stream:
+
+    u  = (⌊r1 / 2¹¹⌋ + 1) 2⁻⁵³ ∈ (0, 1]           (53 bits; never 0)
+    ρ  = √(-2 ln u)
+    γ  = (π/4) t,  t = (r2 mod 2⁵⁰) 2⁻⁵⁰ ∈ [0, 1)  (50 bits)
+    (c, s) = (cos γ, sin γ); the top three bits of r2 swap c and s and flip the sign of
+    each: the eight reflections of the octant [0, π/4) tile the circle, so the angle is
+    uniform on [0, 2π)
+    normals (ρ c, ρ s).
+
+|z| ≤ √(106 ln 2) = 8.57 (u ≥ 2⁻⁵³; the normal law's mass beyond is 1e-17). The log, sin
+and cos agree with the C library's to about 1e-16 (tested). A stream's normals come in
+pairs in draw order; a fill of odd length drops its last pair's second member (the kernels
+fill an even number per path and step).
+
+Every stream gets the variates its scalar draw loop (:func:`draw_normals`) would give, in
+the same order, bit for bit (strict IEEE arithmetic, no fast-math), so a stream's numbers
+depend only on its own state, never on how many lanes, rows or threads run beside it
+(tested).
+
+Seed contract (Monte Carlo): path ``p`` of a run with entropy ``s`` draws its normals from
+the xoshiro256++ stream whose state is the words ``4p .. 4p+3`` of
+``PCG64(SeedSequence(s))`` (:func:`auv_gym.integrators.stream_states`), in its step order
+(per step: ξ1..ξ6 for Euler–Maruyama, ξ1..ξ6 then ζ1..ζ6 for SRA1). So a path is a
+function of (seed, p) alone, whatever the thread count or n_paths.
+
+The previous generator, xoshiro256** with a scalar ziggurat (Marsaglia & Tsang, J. Stat.
+Softw. 5 (2000), 256 layers as numpy's ``random_standard_normal``;
+:func:`draw_normals_starstar`), is kept as the benchmarks' baseline
+(``scripts/bench_sde.py``) and checked against its reference code; nothing else uses it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+from numba.core import types
+from numba.extending import intrinsic
+
+_U1 = np.uint64(1)
+_U5 = np.uint64(5)
+_U7 = np.uint64(7)
+_U8 = np.uint64(8)
+_U9 = np.uint64(9)
+_U11 = np.uint64(11)
+_U17 = np.uint64(17)
+_U23 = np.uint64(23)
+_U45 = np.uint64(45)
+_U64 = np.uint64(64)
+_U255 = np.uint64(255)
+_MASK52 = np.uint64(0x000FFFFFFFFFFFFF)
+_TWO_M53 = 1.0 / 9007199254740992.0
+
+
+@njit(inline="always")
+def _rotl(x: np.uint64, k: np.uint64) -> np.uint64:
+    return (x << k) | (x >> (_U64 - k))
+
+
+@njit(inline="always")
+def next_pp(s0, s1, s2, s3):  # type: ignore[no-untyped-def]
+    """One xoshiro256++ output and the new state (Blackman & Vigna's ``next``)."""
+    result = _rotl(s0 + s3, _U23) + s0
+    t = s1 << _U17
+    s2 ^= s0
+    s3 ^= s1
+    s1 ^= s2
+    s0 ^= s3
+    s2 ^= t
+    s3 = _rotl(s3, _U45)
+    return result, s0, s1, s2, s3
+
+
+@njit(inline="always")
+def next_ss(s0, s1, s2, s3):  # type: ignore[no-untyped-def]
+    """One xoshiro256** output and the new state (the previous generator)."""
+    result = _rotl(s1 * _U5, _U7) * _U9
+    t = s1 << _U17
+    s2 ^= s0
+    s3 ^= s1
+    s1 ^= s2
+    s0 ^= s3
+    s2 ^= t
+    s3 = _rotl(s3, _U45)
+    return result, s0, s1, s2, s3
+
+
+# --- 256-layer ziggurat for N(0, 1) -----------------------------------------------------
+ZIG_R = 3.6541528853610087963519472518
+#: Area of each layer (and of the base strip with the tail): r f(r) + ∫_r^∞ f, f = e^{-x²/2}.
+_ZIG_V = ZIG_R * math.exp(-0.5 * ZIG_R**2) + math.sqrt(math.pi / 2) * math.erfc(
+    ZIG_R / math.sqrt(2.0))
+
+
+def ziggurat_tables() -> tuple[
+    npt.NDArray[np.uint64], npt.NDArray[np.float64], npt.NDArray[np.float64]
+]:
+    """Tables (ki, wi, fi) of the 256-layer ziggurat (Marsaglia & Tsang 2000), 52-bit.
+
+    Same construction as the tables in numpy's ``ziggurat_constants.h`` (which agree
+    with these to about 1e-15 relative).
+    """
+    m1 = 2.0**52
+    ki = np.zeros(256, dtype=np.uint64)
+    wi = np.zeros(256)
+    fi = np.zeros(256)
+    dn = tn = ZIG_R
+    q = _ZIG_V / math.exp(-0.5 * dn * dn)
+    ki[0] = np.uint64(int(dn / q * m1))
+    ki[1] = 0
+    wi[0] = q / m1
+    wi[255] = dn / m1
+    fi[0] = 1.0
+    fi[255] = math.exp(-0.5 * dn * dn)
+    for i in range(254, 0, -1):
+        dn = math.sqrt(-2.0 * math.log(_ZIG_V / dn + math.exp(-0.5 * dn * dn)))
+        ki[i + 1] = np.uint64(int(dn / tn * m1))
+        tn = dn
+        fi[i] = math.exp(-0.5 * dn * dn)
+        wi[i] = dn / m1
+    return ki, wi, fi
+
+
+ZIG_KI, ZIG_WI, ZIG_FI = ziggurat_tables()
+
+
+def _make_rare(nxt):  # type: ignore[no-untyped-def]
+    """The ziggurat's rare branch on the bit source ``nxt`` (wedge test, tail, retry)."""
+
+    @njit(inline="always")
+    def uniform(s0, s1, s2, s3):  # type: ignore[no-untyped-def]
+        r, s0, s1, s2, s3 = nxt(s0, s1, s2, s3)
+        return np.float64(r >> _U11) * _TWO_M53, s0, s1, s2, s3
+
+    @njit
+    def rare(idx, rabs, sign, x, s0, s1, s2, s3):  # type: ignore[no-untyped-def]
+        ki, wi, fi = ZIG_KI, ZIG_WI, ZIG_FI
+        while True:
+            if idx == 0:
+                # Tail beyond ZIG_R (Marsaglia 1964), as in numpy.
+                while True:
+                    v1, s0, s1, s2, s3 = uniform(s0, s1, s2, s3)
+                    v2, s0, s1, s2, s3 = uniform(s0, s1, s2, s3)
+                    xx = -math.log1p(-v1) / ZIG_R
+                    yy = -math.log1p(-v2)
+                    if yy + yy > xx * xx:
+                        if sign:
+                            return -(ZIG_R + xx), s0, s1, s2, s3
+                        return ZIG_R + xx, s0, s1, s2, s3
+            else:
+                v, s0, s1, s2, s3 = uniform(s0, s1, s2, s3)
+                if (fi[idx - 1] - fi[idx]) * v + fi[idx] < math.exp(-0.5 * x * x):
+                    return x, s0, s1, s2, s3
+            # Rejected: a fresh draw.
+            r, s0, s1, s2, s3 = nxt(s0, s1, s2, s3)
+            idx = np.intp(r & _U255)
+            r = r >> _U8
+            sign = (r & _U1) != 0
+            rabs = (r >> _U1) & _MASK52
+            x = np.float64(np.int64(rabs)) * wi[idx]
+            if sign:
+                x = -x
+            if rabs < ki[idx]:
+                return x, s0, s1, s2, s3
+
+    return rare
+
+
+_rare_pp = _make_rare(next_pp)
+_rare_ss = _make_rare(next_ss)
+
+
+@njit(inline="always")
+def normal_pp(s0, s1, s2, s3):  # type: ignore[no-untyped-def]
+    """A standard normal from xoshiro256++ and the new state (the ziggurat).
+
+    One 64-bit draw: 8 bits pick the layer, 1 bit the sign, 52 bits the abscissa; the fast
+    path (inside the layer's rectangle, about 99.3% of draws) is inlined, the rest is the
+    rare branch. The tables are read as globals (frozen constants: no reference counting
+    per draw).
+    """
+    r, s0, s1, s2, s3 = next_pp(s0, s1, s2, s3)
+    idx = np.intp(r & _U255)
+    r = r >> _U8
+    sign = (r & _U1) != 0
+    rabs = (r >> _U1) & _MASK52
+    x = np.float64(np.int64(rabs)) * ZIG_WI[idx]  # rabs < 2**52: exact via int64
+    if sign:
+        x = -x
+    if rabs < ZIG_KI[idx]:
+        return x, s0, s1, s2, s3
+    return _rare_pp(idx, rabs, sign, x, s0, s1, s2, s3)
+
+
+@njit(inline="always")
+def fill_columns(st, out, row0, nrows):  # type: ignore[no-untyped-def]
+    """``out[row0 + k, l]`` = stream l's next normal (ziggurat), for k < nrows, every l.
+
+    ``st`` (4, L) uint64: the L streams' xoshiro256++ states, advanced; ``out`` (rows, L).
+    Stream by stream, its state in registers (the generator of the kernels)."""
+    for l in range(st.shape[1]):
+        s0, s1, s2, s3 = st[0, l], st[1, l], st[2, l], st[3, l]
+        for k in range(row0, row0 + nrows):
+            out[k, l], s0, s1, s2, s3 = normal_pp(s0, s1, s2, s3)
+        st[0, l], st[1, l], st[2, l], st[3, l] = s0, s1, s2, s3
+
+
+@njit(inline="always")
+def normal_ss(s0, s1, s2, s3):  # type: ignore[no-untyped-def]
+    """:func:`normal_pp` on xoshiro256** (the previous generator, benchmark baseline)."""
+    r, s0, s1, s2, s3 = next_ss(s0, s1, s2, s3)
+    idx = np.intp(r & _U255)
+    r = r >> _U8
+    sign = (r & _U1) != 0
+    rabs = (r >> _U1) & _MASK52
+    x = np.float64(np.int64(rabs)) * ZIG_WI[idx]
+    if sign:
+        x = -x
+    if rabs < ZIG_KI[idx]:
+        return x, s0, s1, s2, s3
+    return _rare_ss(idx, rabs, sign, x, s0, s1, s2, s3)
+
+
+# --- Box–Muller across lanes (the generator of the kernels) -------------------------------
+@intrinsic
+def _bits(typingctx, x):  # type: ignore[no-untyped-def]
+    """The IEEE-754 bits of a float64 as an int64 (a bitcast)."""
+    sig = types.int64(types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.bitcast(args[0], context.get_value_type(types.int64))
+
+    return sig, codegen
+
+
+@intrinsic
+def _from_bits(typingctx, i):  # type: ignore[no-untyped-def]
+    """The float64 whose IEEE-754 bits are the int64 i (a bitcast)."""
+    sig = types.float64(types.int64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.bitcast(args[0], context.get_value_type(types.float64))
+
+    return sig, codegen
+
+
+# fdlibm e_log.c
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_LG1 = 6.666666666666735130e-01
+_LG2 = 3.999999999940941908e-01
+_LG3 = 2.857142874366239149e-01
+_LG4 = 2.222219843214978396e-01
+_LG5 = 1.818357216161805012e-01
+_LG6 = 1.531383769920937332e-01
+_LG7 = 1.479819860511658591e-01
+# fdlibm k_sin.c, k_cos.c (|x| <= π/4)
+_S1 = -1.66666666666666324348e-01
+_S2 = 8.33333333332248946124e-03
+_S3 = -1.98412698298579493134e-04
+_S4 = 2.75573137070700676789e-06
+_S5 = -2.50507602534068634195e-08
+_S6 = 1.58969099521155010221e-10
+_C1 = 4.16666666666666019037e-02
+_C2 = -1.38888888888741095749e-03
+_C3 = 2.48015872894767294178e-05
+_C4 = -2.75573143513906633035e-07
+_C5 = 2.08757232129817482790e-09
+_C6 = -1.13596475577881948265e-11
+_SQRT2 = math.sqrt(2.0)
+_MANT = np.int64(0x000FFFFFFFFFFFFF)
+_ONE_BITS = np.int64(0x3FF0000000000000)
+_I52 = np.int64(52)
+_MASK50 = np.uint64((1 << 50) - 1)
+_TWO_M50 = 2.0**-50
+_PI_4 = math.pi / 4.0
+_U61 = np.uint64(61)
+_U62 = np.uint64(62)
+_U63 = np.uint64(63)
+
+
+@njit(inline="always")
+def log_unit(u):  # type: ignore[no-untyped-def]
+    """ln u for a normal positive float64 u (fdlibm's e_log.c, branch-free).
+
+    u = 2^k x with x in [√2/2, √2); f = x - 1, s = f / (2 + f), and fdlibm's degree-14
+    polynomial in s for ln(1 + f) (error below 1 ulp).
+    """
+    b = _bits(u)
+    k = (b >> _I52) - np.int64(1023)
+    x = _from_bits((b & _MANT) | _ONE_BITS)  # [1, 2)
+    big = x > _SQRT2
+    x = 0.5 * x if big else x
+    k = k + 1 if big else k
+    f = x - 1.0
+    dk = np.float64(k)
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    t1 = w * (_LG2 + w * (_LG4 + w * _LG6))
+    t2 = z * (_LG1 + w * (_LG3 + w * (_LG5 + w * _LG7)))
+    r = t2 + t1
+    hfsq = 0.5 * f * f
+    return dk * _LN2_HI - ((hfsq - (s * (hfsq + r) + dk * _LN2_LO)) - f)
+
+
+@njit(inline="always")
+def sincos_octant(x):  # type: ignore[no-untyped-def]
+    """(sin x, cos x) for 0 <= x <= π/4 (fdlibm's k_sin.c / k_cos.c polynomials)."""
+    z = x * x
+    sn = x + x * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    r = z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+    cs = 1.0 - (0.5 * z - z * r)
+    return sn, cs
+
+
+@njit(inline="always")
+def box_muller(r1, r2):  # type: ignore[no-untyped-def]
+    """The pair of standard normals of two 64-bit outputs (see the module docstring)."""
+    u = np.float64(np.int64((r1 >> _U11) + _U1)) * _TWO_M53  # < 2**53: exact via int64
+    rho = math.sqrt(-2.0 * log_unit(u))
+    sn, cs = sincos_octant(np.float64(np.int64(r2 & _MASK50)) * _TWO_M50 * _PI_4)
+    swap = (r2 >> _U63) != 0
+    a = cs if swap else sn
+    c = sn if swap else cs
+    a = -a if ((r2 >> _U62) & _U1) != 0 else a
+    c = -c if ((r2 >> _U61) & _U1) != 0 else c
+    return rho * c, rho * a
+
+
+@njit(inline="always")
+def fill_lanes_bm(st, out, row0, nrows):  # type: ignore[no-untyped-def]
+    """``out[row0 + k, l]`` = stream l's next normal, for k < nrows and every lane l.
+
+    ``st`` (4, L) uint64: the L streams' xoshiro256++ states, advanced; ``out`` (rows, L)
+    float64. Rows go in Box–Muller pairs (k, k + 1); an odd nrows drops the last pair's
+    second member. Lane l receives exactly the numbers of :func:`draw_normals` on its
+    state, in order. The lane loop has no call, table or branch: SIMD lanes.
+    """
+    L = st.shape[1]
+    end = row0 + nrows
+    for k in range(row0, end, 2):
+        k2 = k + 1 if k + 1 < end else k  # an odd last row: the pair's second is dropped
+        for l in range(L):
+            s0, s1, s2, s3 = st[0, l], st[1, l], st[2, l], st[3, l]
+            r1, s0, s1, s2, s3 = next_pp(s0, s1, s2, s3)
+            r2, s0, s1, s2, s3 = next_pp(s0, s1, s2, s3)
+            st[0, l], st[1, l], st[2, l], st[3, l] = s0, s1, s2, s3
+            za, zb = box_muller(r1, r2)
+            out[k2, l] = zb
+            out[k, l] = za
+
+
+@njit(inline="always")
+def fill_stream(state, i, out):  # type: ignore[no-untyped-def]
+    """Fill the 1-D array ``out`` with normals (ziggurat) of stream i of ``state`` (N, 4),
+    updated."""
+    s0, s1, s2, s3 = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
+    for a in range(out.shape[0]):
+        out[a], s0, s1, s2, s3 = normal_pp(s0, s1, s2, s3)
+    state[i, 0], state[i, 1], state[i, 2], state[i, 3] = s0, s1, s2, s3
+
+
+@njit(cache=True)
+def draw_normals(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.float64]:
+    """``n`` standard normals (ziggurat) from one xoshiro256++ stream; ``state`` (4,)
+    advances."""
+    st = state.reshape(1, 4)
+    out = np.empty(n)
+    fill_stream(st, 0, out)
+    return out
+
+
+@njit(cache=True)
+def draw_columns(states: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.float64]:
+    """(n, L) normals of the L streams ``states`` (4, L), as the kernels draw them
+    (:func:`fill_columns`)."""
+    out = np.empty((n, states.shape[1]))
+    fill_columns(states, out, 0, n)
+    return out
+
+
+@njit(cache=True)
+def draw_normals_bm(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.float64]:
+    """``n`` Box–Muller normals from one xoshiro256++ stream (scalar loop); ``state``
+    advances."""
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
+    out = np.empty(n)
+    for a in range(0, n, 2):
+        r1, s0, s1, s2, s3 = next_pp(s0, s1, s2, s3)
+        r2, s0, s1, s2, s3 = next_pp(s0, s1, s2, s3)
+        za, zb = box_muller(r1, r2)
+        out[a] = za
+        if a + 1 < n:
+            out[a + 1] = zb
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def draw_lanes_bm(states: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.float64]:
+    """(n, L) Box–Muller normals of the L streams ``states`` (4, L), drawn across SIMD
+    lanes (:func:`fill_lanes_bm`)."""
+    out = np.empty((n, states.shape[1]))
+    fill_lanes_bm(states, out, 0, n)
+    return out
+
+
+@njit(cache=True)
+def draw_raw(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.uint64]:
+    """``n`` raw xoshiro256++ outputs; ``state`` advances (for testing the generator)."""
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
+    out = np.empty(n, dtype=np.uint64)
+    for i in range(n):
+        out[i], s0, s1, s2, s3 = next_pp(s0, s1, s2, s3)
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
+    return out
+
+
+@njit(cache=True)
+def log_sincos(u: npt.NDArray[np.float64], x: npt.NDArray[np.float64]):  # type: ignore[no-untyped-def]
+    """(ln u, sin x, cos x) elementwise with this module's polynomials (for testing)."""
+    lg = np.empty_like(u)
+    sn = np.empty_like(x)
+    cs = np.empty_like(x)
+    for i in range(u.size):
+        lg[i] = log_unit(u[i])
+    for i in range(x.size):
+        sn[i], cs[i] = sincos_octant(x[i])
+    return lg, sn, cs
+
+
+@njit(cache=True)
+def draw_normals_starstar(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.float64]:
+    """``n`` normals of the previous generator (xoshiro256**, scalar ziggurat)."""
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
+    out = np.empty(n)
+    for i in range(n):
+        out[i], s0, s1, s2, s3 = normal_ss(s0, s1, s2, s3)
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
+    return out
+
+
+@njit(cache=True)
+def draw_raw_starstar(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.uint64]:
+    """``n`` raw xoshiro256** outputs (the previous generator, for its reference test)."""
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
+    out = np.empty(n, dtype=np.uint64)
+    for i in range(n):
+        out[i], s0, s1, s2, s3 = next_ss(s0, s1, s2, s3)
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
+    return out
