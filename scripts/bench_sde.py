@@ -290,8 +290,9 @@ def main(argv: list[str] | None = None) -> int:
         rate_cpu = rate / cores100k[name]
         print(f"  {name:<18} ceiling {cap:.3e} path-steps/s ({per} normals/step), "
               f"{cap_cpu:.3e} per CPU-s; kernel {rate / cap:.0%} of it by wall clock, "
-              f"{rate_cpu / cap_cpu:.0%} per CPU-s (target >= 85%: "
-              f"{'met' if max(rate / cap, rate_cpu / cap_cpu) >= 0.85 else 'NOT met'})")
+              f"{rate_cpu / cap_cpu:.0%} per CPU-s (target >= 85%, judged per CPU-s, "
+              f"the steadier figure on a shared machine: "
+              f"{'met' if rate_cpu / cap_cpu >= 0.85 else 'NOT met'})")
     print("\nns per normal, all numba threads, best of", repeat)
     costs = generator_costs(4 * path_steps, repeat)
     ref = costs["xoshiro256** + ziggurat, per chunk (before)"]

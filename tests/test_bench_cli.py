@@ -230,15 +230,16 @@ def test_closure_holds_at_low_noise_and_departs_at_rough_sea():
     # The paper's section 4 setting (x0 known, P0 = 0, tau = 0) to 100 s, M paths. At
     # paper-low the law stays Gaussian: mean errors are within 4.5 standard errors and
     # variances within 4.5 times their sampling error sqrt(2/M) (12 values each). Ten times
-    # paper-high the closure's mean is off by about 0.1 σ at 100 s, i.e. 0.1 √M ≈ 6
-    # standard errors: beyond what the low-noise case shows.
+    # paper-high the closure's mean is off by about 0.1 σ at 100 s, i.e. 0.1 √(2M) ≈ 9
+    # standard errors with 2M paths (8.4 measured): beyond what the low-noise case shows,
+    # with margin (at M paths, 6 expected, one seed of the kernel's streams gave 4.8).
     M = 4000
     low = run_closure(bench_scenario("paper-low"), [50.0, 100.0], n_paths=M, dt=0.02, seed=3)
     assert np.max(np.abs(low.check.mean_z)) < 4.5
     assert np.max(np.abs(low.check.rel_var_error)) < 4.5 * math.sqrt(2 / M)
     assert np.all((low.check.nees > low.check.nees_lower)
                   & (low.check.nees < low.check.nees_upper))
-    rough = run_closure(bench_scenario("rough-sea"), [100.0], n_paths=M, dt=0.02, seed=3)
+    rough = run_closure(bench_scenario("rough-sea"), [100.0], n_paths=2 * M, dt=0.02, seed=3)
     assert np.max(np.abs(rough.check.mean_z)) > 5.0
 
 
