@@ -3,38 +3,11 @@
 The generator of the Monte Carlo kernel (:mod:`auv_gym._kernels`) and of the native vector
 env (:mod:`auv_gym.envs.rng`): **xoshiro256++** (Blackman & Vigna, "Scrambled linear
 pseudorandom number generators", ACM TOMS 47 (2021); reference C code transcribed) for the
-bits and the **Box–Muller** transform (Box & Muller, Ann. Math. Statist. 29 (1958)) for the
-normal law, drawn across SIMD lanes.
-
-Why this pair: :func:`fill_lanes` advances L independent streams (one per path or env row)
-in one loop whose body has no call, no table and no branch, so the compiler runs the
-streams in the vector unit's lanes. xoshiro256++ is adds, shifts, rotations and xors (no
-multiply, unlike xoshiro256**). A ziggurat needs table look-ups, which in SIMD lanes are
-gathers: on this project's machine each gathered table entry cost about 3 ns, more than a
-whole scalar ziggurat draw (measured), so a lane-wise ziggurat was slower than the scalar
-one. Box–Muller needs log, sqrt, sin and cos instead: sqrt is an instruction; log, sin and
-cos are evaluated here with fdlibm's polynomials (e_log.c, k_sin.c, k_cos.c), branch-free,
-so they vectorize too.
-
-One pair of normals from two 64-bit outputs r1, r2 of a stream:
-
-    u  = (⌊r1 / 2¹¹⌋ + 1) 2⁻⁵³ ∈ (0, 1]           (53 bits; never 0)
-    ρ  = √(-2 ln u)
-    γ  = (π/4) t,  t = (r2 mod 2⁵⁰) 2⁻⁵⁰ ∈ [0, 1)  (50 bits)
-    (c, s) = (cos γ, sin γ); the top three bits of r2 swap c and s and flip the sign of
-    each: the eight reflections of the octant [0, π/4) tile the circle, so the angle is
-    uniform on [0, 2π)
-    normals (ρ c, ρ s).
-
-|z| ≤ √(106 ln 2) = 8.57 (u ≥ 2⁻⁵³; the normal law's mass beyond is 1e-17). The log, sin
-and cos agree with the C library's to about 1e-16 (tested). A stream's normals come in
-pairs in draw order; a fill of odd length drops its last pair's second member (the kernels
-fill an even number per path and step).
-
-Every stream gets the variates its scalar draw loop (:func:`draw_normals`) would give, in
-the same order, bit for bit (strict IEEE arithmetic, no fast-math), so a stream's numbers
-depend only on its own state, never on how many lanes, rows or threads run beside it
-(tested).
+bits and the 256-layer, 52-bit **ziggurat** of Marsaglia & Tsang (J. Stat. Softw. 5 (2000))
+for the normal law, laid out as numpy's ``random_standard_normal`` (8-bit layer index, sign
+bit, 52-bit abscissa, Marsaglia's exponential tail beyond r = 3.654…): :func:`normal_pp`,
+and :func:`fill_columns` for L streams (one per path or env row), stream by stream with its
+state in registers.
 
 Seed contract (Monte Carlo): path ``p`` of a run with entropy ``s`` draws its normals from
 the xoshiro256++ stream whose state is the words ``4p .. 4p+3`` of
@@ -42,10 +15,33 @@ the xoshiro256++ stream whose state is the words ``4p .. 4p+3`` of
 (per step: ξ1..ξ6 for Euler–Maruyama, ξ1..ξ6 then ζ1..ζ6 for SRA1). So a path is a
 function of (seed, p) alone, whatever the thread count or n_paths.
 
-The previous generator, xoshiro256** with a scalar ziggurat (Marsaglia & Tsang, J. Stat.
-Softw. 5 (2000), 256 layers as numpy's ``random_standard_normal``;
-:func:`draw_normals_starstar`), is kept as the benchmarks' baseline
-(``scripts/bench_sde.py``) and checked against its reference code; nothing else uses it.
+Two alternatives are kept for the benchmarks (``scripts/bench_sde.py``), tested, and used
+by nothing else:
+
+- **Box–Muller across SIMD lanes** (:func:`fill_lanes_bm`; Box & Muller, Ann. Math.
+  Statist. 29 (1958)): L xoshiro256++ streams advanced in one loop with no call, table or
+  branch, so the compiler runs them in the vector unit's lanes; log, sin and cos are
+  fdlibm's polynomials (e_log.c, k_sin.c, k_cos.c), branch-free, sqrt an instruction. One
+  pair of normals from two 64-bit outputs r1, r2 of a stream::
+
+      u  = (⌊r1 / 2¹¹⌋ + 1) 2⁻⁵³ ∈ (0, 1]           (53 bits; never 0)
+      ρ  = √(-2 ln u)
+      γ  = (π/4) t,  t = (r2 mod 2⁵⁰) 2⁻⁵⁰ ∈ [0, 1)  (50 bits)
+      (c, s) = (cos γ, sin γ); the top three bits of r2 swap c and s and flip the sign
+      of each (the eight reflections of the octant [0, π/4) tile the circle, so the
+      angle is uniform on [0, 2π)); normals (ρ c, ρ s).
+
+  |z| ≤ √(106 ln 2) = 8.57 (the normal law's mass beyond is 1e-17); a fill of odd length
+  drops its last pair's second member. Not the kernels' generator because on this
+  project's machine it was slower than the scalar ziggurat (measured; a lane-wise
+  ziggurat was slower still: its table look-ups become AVX-512 gathers, about 3 ns per
+  gathered entry here).
+- **xoshiro256** with the same ziggurat** (:func:`draw_normals_starstar`): the previous
+  generator (one stream per chunk of paths), the benchmarks' baseline.
+
+Lane fills give every stream exactly the numbers of its scalar draw loop, in order, bit for
+bit (strict IEEE arithmetic, no fast-math), so a stream's numbers never depend on how many
+lanes, rows or threads run beside it (tested).
 """
 
 from __future__ import annotations
@@ -242,7 +238,7 @@ def normal_ss(s0, s1, s2, s3):  # type: ignore[no-untyped-def]
     return _rare_ss(idx, rabs, sign, x, s0, s1, s2, s3)
 
 
-# --- Box–Muller across lanes (the generator of the kernels) -------------------------------
+# --- Box–Muller across SIMD lanes (the measured alternative) ---------------------------
 @intrinsic
 def _bits(typingctx, x):  # type: ignore[no-untyped-def]
     """The IEEE-754 bits of a float64 as an int64 (a bitcast)."""
