@@ -2,10 +2,11 @@
 
 :func:`auv_gym.integrators.simulate` and :func:`~auv_gym.integrators.sample_paths` come
 here when given an executor other than ``"local"``. The local run integrates chunks of
-paths, each from its own generator state (a function of (seed, chunk index) only:
-:func:`auv_gym.integrators.chunk_states` for numba, ``SeedSequence(seed, spawn_key=(c,))``
-for numpy), and merges each chunk's mean and centred second moment into the running
-statistics in chunk order (Chan, Golub & LeVeque's pairwise update). Here:
+paths, each from its own generator states (functions of the seed and the chunk's paths
+only: :func:`auv_gym.integrators.stream_states` for numba, one stream per path;
+``SeedSequence(seed, spawn_key=(c,))`` for numpy), and merges each chunk's mean and
+centred second moment into the running statistics in chunk order (Chan, Golub &
+LeVeque's pairwise update). Here:
 
 - a *unit* is a range of whole chunks; :func:`unit_stats` computes, for each chunk of the
   unit, the same per-chunk statistics the local run computes (the same kernel, or the same
@@ -36,7 +37,7 @@ from auv_gym.integrators import (
     _advance_numpy,
     _Problem,
     _progress_bar,
-    chunk_states,
+    stream_states,
 )
 
 #: Units per worker aimed at (load balance against per-task overhead).
@@ -71,8 +72,8 @@ def _numba_chunk(pb: _Problem, ci: int, record: bool, count: Any, mean: Array, m
     out = np.zeros((T, p1 - p0, STATE_DIM) if record else (0, 0, STATE_DIM))
     u, c, g, scheme = _kernel_args(pb)
     _kernels.run_chunks(x0, u, c, g, pb.nsteps, pb.hlast, pb.dt, scheme,
-                        chunk_states(pb.entropy, 1, ci), 0, NUMBA_CHUNK, p1 - p0, record,
-                        out, count, mean, m2)
+                        stream_states(pb.entropy, p1 - p0, p0), 0, NUMBA_CHUNK, p1 - p0,
+                        record, out, count, mean, m2)
     return out
 
 
