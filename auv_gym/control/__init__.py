@@ -56,7 +56,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.linalg
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift
 
@@ -90,6 +89,8 @@ def _dlqr(A_d: Array, B_d: Array, state_weights: npt.ArrayLike,
           action_weight: float) -> tuple[Array, Array]:
     Q = np.diag(np.asarray(state_weights, dtype=np.float64))
     R = max(float(action_weight), R_FLOOR) * np.eye(B_d.shape[1])
+    import scipy.linalg  # lazy: `auv-gym --help` imports this module for its choices
+
     P = scipy.linalg.solve_discrete_are(A_d, B_d, Q, R)
     K = np.linalg.solve(R + B_d.T @ P @ B_d, B_d.T @ P @ A_d)
     return K, P
@@ -140,6 +141,8 @@ def lqr_design(cfg: Any) -> tuple[Array, Array]:
         n, m = B.shape
         big = np.zeros((n + m, n + m))
         big[:n, :n], big[:n, n:] = A, B
+        import scipy.linalg
+
         ex = scipy.linalg.expm(big * dt)
         A_d, B_d = ex[:n, :n], ex[:n, n:]
     return _dlqr(A_d, B_d, task.state_weights_vector(), cfg.action_weight)

@@ -43,7 +43,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.linalg
 
 from auv_gym.control import (
     Controller,
@@ -150,6 +149,8 @@ class MPCController(Controller):
         n, m = B.shape
         big = np.zeros((n + m, n + m))
         big[:n, :n], big[:n, n:] = A, B
+        import scipy.linalg  # lazy: the registry imports this module for --help
+
         ex = scipy.linalg.expm(big * self.interval)
         _, P = _dlqr(ex[:n, :n], ex[:n, n:], self.sqrt_w**2, self.lam)
         return np.linalg.cholesky(0.5 * (P + P.T)).T
