@@ -74,8 +74,18 @@ def truth_small():
 def test_json_rows_have_the_issue_keys_and_one_row_per_pair(small):
     rc, doc, _ = small
     assert rc == 0
-    assert set(doc) == {"rows", "predictor_check", "closure_check", "ukf_speedup",
-                        "settings"}
+    assert set(doc) == {"rows", "paired", "per_run", "predictor_check", "closure_check",
+                        "ukf_speedup", "settings"}
+    # Per-run scores: the pooled RMSE² is their mean (every run has the same times).
+    for r, pr in zip(doc["rows"], doc["per_run"]):
+        assert (pr["scenario"], pr["estimator"]) == (r["scenario"], r["estimator"])
+        assert len(pr["nees"]) == 3
+        assert np.mean(pr["mse_linear"]) == pytest.approx(r["rmse_linear"] ** 2)
+        assert np.mean(pr["nees"]) == pytest.approx(r["anees"])
+    # Paired: ukf against ekf2 (the predictor is open-loop), three scores per scenario.
+    assert [(d["scenario"], d["a"], d["b"], d["score"]) for d in doc["paired"]] == [
+        (s, "ukf", "ekf2", k) for s in ("paper-high", "gyro-only")
+        for k in ("mse_linear", "mse_angular", "nees")]
     pairs = [(r["scenario"], r["estimator"]) for r in doc["rows"]]
     assert pairs == [(s, e) for s in ("paper-high", "gyro-only")
                      for e in ("predictor", "ekf2", "ukf")]
@@ -144,9 +154,10 @@ def test_out_dir_has_table_json_plots_and_recordings(small):
     table = (out / "table.md").read_text()
     body = [ln for ln in table.splitlines() if ln.startswith("| paper-high | ")
             or ln.startswith("| gyro-only | ")]
-    # 6 benchmark rows, then 3 check rows (paper-high), 1 closure row (paper-high) and its
-    # row against the exact Fokker-Planck moments.
-    assert len(body) == 6 + 3 + 1 + 1
+    # 6 benchmark rows, 2 paired rows (ukf vs ekf2), then 3 check rows (paper-high), 1
+    # closure row (paper-high) and its row against the exact Fokker-Planck moments.
+    assert len(body) == 6 + 2 + 3 + 1 + 1
+    assert "### Paired differences (same truth runs)" in table
     assert "Against the exact moments of the Fokker–Planck equation" in table
     assert doc["closure_check"][0]["exact"]["resolved"] == [True]
     assert "UKF predict" in table and doc["settings"]["command"] in table
@@ -243,21 +254,24 @@ def test_closure_holds_at_low_noise_and_departs_at_rough_sea():
 
 
 def test_ukf_speedup_compares_the_same_model():
-    sp = ukf_speedup(bench_scenario("thrust"), steps=2, repeats=1, clock="cpu")
+    sp = ukf_speedup(bench_scenario("force-proportional"), steps=2, repeats=1, clock="cpu")
     assert sp["max_abs_diff_x"] == 0.0 and sp["max_abs_diff_P"] == 0.0
     assert sp["sigma_points"] == 13 and sp["speedup"] > 0
     with pytest.raises(ValueError, match="steps"):
-        ukf_speedup(bench_scenario("thrust"), steps=0)
+        ukf_speedup(bench_scenario("force-proportional"), steps=0)
     with pytest.raises(ValueError, match="clock"):
-        ukf_speedup(bench_scenario("thrust"), clock="sundial")
+        ukf_speedup(bench_scenario("force-proportional"), clock="sundial")
 
 
-def test_scenarios_and_aliases():
-    assert bench_scenario("force-proportional") == bench_scenario("thrust")
+def test_scenarios_have_one_spelling():
+    assert bench_scenario("force-proportional").noise.kind == "force-proportional"
+    with pytest.raises(ValueError, match="renamed 'force-proportional'"):
+        bench_scenario("thrust")
     assert bench_scenario("dvl-only").sensors.names == ("dvl",)
     assert bench_scenario("gyro-only").sensors.names == ("gyro",)
     assert bench_scenario("gyro-only").noise == bench_scenario("paper-high").noise
-    assert list(BENCH_SCENARIOS)[:6] == ["paper-low", "paper-high", "rough-sea", "thrust",
+    assert list(BENCH_SCENARIOS)[:6] == ["paper-low", "paper-high", "rough-sea",
+                                         "force-proportional",
                                          "dvl-only", "gyro-only"]  # the easy ones kept
     assert {"dvl-gaps", "tumble", "dvl-outliers"} <= set(BENCH_SCENARIOS)
     with pytest.raises(ValueError, match="unknown scenario"):
@@ -291,9 +305,10 @@ def test_bad_input_exits_2_naming_the_option(capsys, argv, option):
     assert err.count("\n") == 1 and option in err
 
 
-def test_help_lists_the_registries(capsys):
+def test_help_lists_the_registries(capsys, monkeypatch):
     from auv_gym.estimators.registry import ESTIMATORS
 
+    monkeypatch.setenv("COLUMNS", "10000")  # argparse would break names at their hyphens
     with pytest.raises(SystemExit) as exc:
         main(["bench", "estimators", "--help"])
     out = capsys.readouterr().out

@@ -35,7 +35,12 @@ from auv_gym.estimators import (
     simulate_truth,
     van_loan,
 )
-from auv_gym.estimators.ukf import drift_rk4, merwe_points, propagate_sigma_moments
+from auv_gym.estimators.ukf import (
+    cubature_points,
+    drift_rk4,
+    merwe_points,
+    propagate_sigma_moments,
+)
 from auv_gym.integrators import sample_paths
 from auv_gym.moments import predict
 from auv_gym.noise import PAPER_HIGH, PAPER_LOW, diffusion_cov
@@ -160,6 +165,33 @@ def test_sigma_point_moment_ode_reproduces_eq5_for_a_degree3_rule():
     assert np.abs(Ps - ref.cov[-1]).max() > 1e-3 * np.abs(P).max()
 
 
+def test_ckf_is_the_cubature_rule_and_differs_from_the_ukf_by_the_beta_term():
+    # Arasaratnam & Haykin 2009, eq. 34-35: 2n points m ± √n L e_k, weights 1/(2n).
+    rng = np.random.default_rng(4)
+    A = rng.standard_normal((6, 6)) * 0.05
+    P0 = A @ A.T + 1e-3 * np.eye(6)
+    pts = cubature_points()
+    chi = pts.sigma_points(PAPER_X0, P0)
+    L = np.linalg.cholesky(P0)
+    ref = np.concatenate([PAPER_X0 + np.sqrt(6) * L.T, PAPER_X0 - np.sqrt(6) * L.T])
+    np.testing.assert_allclose(chi[1:], ref, atol=1e-15)
+    assert pts.Wm[0] == 0 and pts.Wc[0] == 0
+    np.testing.assert_allclose(pts.Wm[1:], 1 / 12), np.testing.assert_allclose(pts.Wc[1:],
+                                                                                1 / 12)
+    # One predict of both filters from the same wide belief: same mean, and the
+    # covariances differ by exactly Wc0 (χ0 - x̄)(χ0 - x̄)ᵀ, Wc0 = β = 2 for the ukf.
+    sc = scenario("paper-high")
+    ukf, ckf = make_estimator("ukf", sc), make_estimator("ckf", sc)
+    for f in (ukf, ckf):
+        f.reset(PAPER_X0, P0)
+        f.predict_to(1.0)
+    np.testing.assert_allclose(ckf.x, ukf.x, atol=1e-15)
+    centre = drift_rk4(PAPER_X0, sc.tau_array, sc.params, 1.0)  # χ0 through the flow
+    d = centre - ckf.x
+    assert np.abs(d).max() > 1e-6  # the flow is nonlinear: the β-term is not zero here
+    np.testing.assert_allclose(ukf.P - ckf.P, 2.0 * np.outer(d, d), atol=1e-15)
+
+
 def test_van_loan_matches_block_exponential_and_limits():
     rng = np.random.default_rng(1)
     for scale, dt in ((0.3, 0.02), (0.3, 1.0), (5.0, 2.0)):
@@ -180,7 +212,7 @@ def test_van_loan_matches_block_exponential_and_limits():
 
 
 def test_batched_ukf_equals_filterpy_stock_loop():
-    sc = scenario("thrust").replace(t_end=1.0)  # force-proportional noise, constant force
+    sc = scenario("force-proportional").replace(t_end=1.0)  # under a constant force
     truth = simulate_truth(sc, 1, seed=3)
     fast = BatchedUKF(sc.params, sc.noise, sc.tau_array, batched=True)
     stock = BatchedUKF(sc.params, sc.noise, sc.tau_array, batched=False)
@@ -435,7 +467,7 @@ def test_bad_input_is_a_clear_value_error():
 
 
 def test_noise_covariance_used_by_filters_is_b_bT():
-    sc = scenario("thrust")
+    sc = scenario("force-proportional")
     ukf = make_estimator("ukf", sc)
     np.testing.assert_allclose(ukf.Qc, diffusion_cov(sc.noise, sc.tau_array, sc.params))
     assert np.all(np.diag(ukf.Qc) > 0)  # force-proportional noise under a nonzero force
@@ -448,7 +480,7 @@ def test_noise_covariance_used_by_filters_is_b_bT():
 # -- the benchmark entry points ------------------------------------------------------------
 
 def test_benchmark_runs_every_estimator_on_the_same_truth():
-    sc = scenario("thrust").replace(t_end=1.0)
+    sc = scenario("force-proportional").replace(t_end=1.0)
     truth = simulate_truth(sc, 3, seed=6)
     res = benchmark(sc, n_runs=3, truth=truth, options={
         "enkf": {"n_members": 50}, "pf": {"n_particles": 200}, "rbpf": {"n_particles": 100}})

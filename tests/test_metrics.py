@@ -153,6 +153,45 @@ def test_evaluate_by_hand():
     assert evaluate(runs, truth).rmse[0] == pytest.approx(np.sqrt((25 + 1) / 2))
     with pytest.raises(ValueError, match="t_min"):
         evaluate(runs, truth, t_min=2.0)
+    # Per-run scores over the scored times: run means of |v - v̂|², |ω - ω̂|², NEES.
+    np.testing.assert_allclose(late.per_run["mse_linear"], [1.0, 1.0])
+    np.testing.assert_allclose(evaluate(runs, truth).per_run["mse_linear"], [13.0, 13.0])
+    np.testing.assert_allclose(late.per_run["mse_angular"], [0.0, 0.0])
+    np.testing.assert_allclose(late.per_run["nees"], [1.0, 1.0])
+
+
+def _scored(name, **per_run):
+    return SimpleNamespace(name=name, per_run={k: np.asarray(v) for k, v in per_run.items()})
+
+
+def test_paired_difference_by_hand_and_its_power_over_an_unpaired_test():
+    from auv_gym.estimators.paired import compare_to, paired_difference, significant
+
+    rng = np.random.default_rng(0)
+    n = 100
+    common = rng.lognormal(0.0, 1.0, n)  # the truth runs' spread, shared by both
+    a = common * 1.02 + 0.002 * rng.standard_normal(n)
+    b = common.copy()
+    ma = _scored("a", mse_linear=a, mse_angular=a, nees=6 + a)
+    mb = _scored("b", mse_linear=b, mse_angular=b, nees=6 + b)
+    d = paired_difference(ma, mb, "mse_linear")
+    # Hand: t = mean(d) / (sd(d)/√n), two-sided p from Student's t with n - 1 dof.
+    diff = a - b
+    t = diff.mean() / (diff.std(ddof=1) / np.sqrt(n))
+    assert d.p_value == pytest.approx(2 * stats.t.sf(abs(t), n - 1), rel=1e-9)
+    assert d.diff == pytest.approx(diff.mean()) and d.n_runs == n
+    assert d.ratio == pytest.approx(np.sqrt(a.mean() / b.mean()))
+    assert d.p_value < 1e-6  # pairing removes the common spread ...
+    assert stats.ttest_ind(a, b).pvalue > 0.5  # ... which hides a 2% shift unpaired
+    diffs = compare_to({"a": ma, "b": mb}, "b")
+    assert [x.score for x in diffs] == ["mse_linear", "mse_angular", "nees"]
+    assert significant(diffs) == [True, True, True]
+    same = paired_difference(mb, mb, "nees")
+    assert same.p_value == 1.0 and not significant([same])[0]
+    with pytest.raises(ValueError, match="score"):
+        paired_difference(ma, mb, "rmse")
+    with pytest.raises(ValueError, match="same N"):
+        paired_difference(ma, _scored("c", nees=[1.0, 2.0]), "nees")
 
 
 def test_predictor_vs_mc_accepts_the_right_gaussian_and_rejects_a_wrong_one():

@@ -26,7 +26,7 @@ from auv_gym.sensors import SensorSuite, gyro
 
 
 def test_pf_kernel_is_the_librarys_sra1_step_bitwise():
-    sc = bench_scenario("thrust")
+    sc = bench_scenario("force-proportional")
     p = sc.params
     g = sc.noise.diag(sc.tau_array, p)
     rng = np.random.default_rng(0)
@@ -52,7 +52,7 @@ def test_rotation_is_the_matrix_exponential():
 
 
 def test_rbpf_kernel_matches_the_numpy_formulas():
-    sc = bench_scenario("thrust")
+    sc = bench_scenario("force-proportional")
     f = RaoBlackwellizedPF(sc.params, sc.noise, sc.tau_array, n_particles=20, seed=3)
     f.reset(sc.m0, sc.P0)
     w, mv, Pv = f.w.copy(), f.mv.copy(), f.Pv.copy()

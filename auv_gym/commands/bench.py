@@ -135,12 +135,10 @@ def add_parser(subparsers: Any) -> None:
 
 
 def _scenario_help() -> list[str]:
-    from auv_gym.estimators.scenarios import BENCH_SCENARIOS, SCENARIO_ALIASES
+    from auv_gym.estimators.scenarios import BENCH_SCENARIOS
 
-    alias = {v: k for k, v in SCENARIO_ALIASES.items()}
     # (argparse %-formats help texts: a literal % is written %%.)
-    return [f"{k}{f' (= {alias[k]})' if k in alias else ''}: {v.help}".replace("%", "%%")
-            for k, v in BENCH_SCENARIOS.items()]
+    return [f"{k}: {v.help}".replace("%", "%%") for k, v in BENCH_SCENARIOS.items()]
 
 
 def _estimator_help() -> list[str]:
@@ -188,7 +186,7 @@ def _int(option: str, text: str, minimum: int) -> int:
 
 
 def _names(option: str, values: list[str], known: tuple[str, ...],
-           aliases: dict[str, str]) -> list[str]:
+           renamed: dict[str, str]) -> list[str]:
     out: list[str] = []
     for text in values:
         for part in str(text).split(","):
@@ -197,11 +195,12 @@ def _names(option: str, values: list[str], known: tuple[str, ...],
                 raise UsageError(f"{option}: empty entry in {text!r}")
             if name == "all":
                 new = list(known)
-            elif aliases.get(name, name) in known:
-                new = [aliases.get(name, name)]
+            elif name in known:
+                new = [name]
             else:
-                raise UsageError(f"{option}: unknown {name!r}; known: "
-                                 f"{', '.join((*known, *aliases, 'all'))}")
+                hint = f" (renamed {renamed[name]!r})" if name in renamed else ""
+                raise UsageError(f"{option}: unknown {name!r}{hint}; known: "
+                                 f"{', '.join((*known, 'all'))}")
             out += [n for n in new if n not in out]
     return out
 
@@ -296,7 +295,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--scenario-file {path}: {err}") from None
     default = [] if file_sc else ["all"]
     scen_names = _names("--scenario", args.scenario or default, tuple(rp.BENCH_SCENARIOS),
-                        rp.SCENARIO_ALIASES)
+                        rp.RENAMED_SCENARIOS)
     est_names = _estimator_names("--estimators", args.estimators)
     t_end = None
     if args.t_end is not None:

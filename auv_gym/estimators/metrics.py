@@ -181,6 +181,9 @@ class EstimatorMetrics:
         predict_wall_median, update_wall_median: median wall time of one step, s
             (None if there was none).
         repairs, failures: totals over the runs.
+        per_run: per run (N,), over the scored times: ``mse_linear`` (mean |v - v̂|²),
+            ``mse_angular`` (mean |ω - ω̂|²) and ``nees`` (mean NEES); the samples of the
+            paired comparisons (:mod:`auv_gym.estimators.paired`).
     """
 
     name: str
@@ -195,6 +198,7 @@ class EstimatorMetrics:
     repairs: int
     failures: int
     t_min: float = 0.0
+    per_run: dict[str, Array] | None = None
 
     def as_dict(self, full: bool = False) -> dict[str, Any]:
         """Plain-Python summary (JSON-ready; ``full`` adds the per-step averages)."""
@@ -237,7 +241,12 @@ def evaluate(runs: Any, truth: Any, level: float = 0.95, t_min: float = 0.0
         raise ValueError(f"t_min = {t_min} leaves no evaluation time")
     x, P, xt = runs.x[:, keep], runs.P[:, keep], truth.states[:, keep]
     per_state, lin, ang = rmse(x, xt)
-    ne = consistency(nees(x, P, xt), STATE_DIM, level)
+    ne_all = nees(x, P, xt)
+    ne = consistency(ne_all, STATE_DIM, level)
+    e2 = (x - xt) ** 2
+    per_run = {"mse_linear": np.mean(np.sum(e2[..., :3], axis=-1), axis=1),
+               "mse_angular": np.mean(np.sum(e2[..., 3:], axis=-1), axis=1),
+               "nees": np.mean(ne_all, axis=1)}
     nis = {k: consistency(v, runs.sensor_dims[k], level) for k, v in runs.nis.items()}
     if runs.log_likelihood:
         ll_all = np.concatenate([v for v in runs.log_likelihood.values()], axis=1)
@@ -252,7 +261,7 @@ def evaluate(runs: Any, truth: Any, level: float = 0.95, t_min: float = 0.0
         name=runs.name, rmse=per_state, rmse_linear=lin, rmse_angular=ang, nees=ne, nis=nis,
         log_likelihood=ll, predict_wall_median=med(runs.predict_wall),
         update_wall_median=med(runs.update_wall), repairs=int(runs.repairs.sum()),
-        failures=int(runs.failures.sum()), t_min=float(t_min),
+        failures=int(runs.failures.sum()), t_min=float(t_min), per_run=per_run,
     )
 
 

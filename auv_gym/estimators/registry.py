@@ -92,6 +92,12 @@ def _ukf(sc: Scenario, **kw: Any) -> Estimator:
     return BatchedUKF(*_args(sc), **kw)
 
 
+def _ckf(sc: Scenario, **kw: Any) -> Estimator:
+    from auv_gym.estimators.ukf import BatchedUKF
+
+    return BatchedUKF(*_args(sc), alpha=1.0, beta=0.0, kappa=0.0, name="ckf", **kw)
+
+
 def _enkf(sc: Scenario, **kw: Any) -> Estimator:
     from auv_gym.estimators.ensemble import SDEEnsembleKF
 
@@ -134,6 +140,8 @@ ESTIMATORS: dict[str, EstimatorSpec] = {
     "ekf2": EstimatorSpec(_ekf(True), "continuous-discrete EKF, predict = eq. 5a/5b"),
     "ekf1": EstimatorSpec(_ekf(False), "the same EKF without the second-order mean term"),
     "ukf": EstimatorSpec(_ukf, "filterpy UKF, batched sigma-point flow, Van Loan Q"),
+    "ckf": EstimatorSpec(_ckf, "cubature Kalman filter (Arasaratnam-Haykin third-degree "
+                         "rule: the ukf with alpha 1, beta 0, kappa 0)"),
     "enkf": EstimatorSpec(_enkf, "filterpy EnKF, members are SDE paths, multiplicative "
                           "inflation", stochastic=True),
     "pf": EstimatorSpec(_pf, "particle filter on the 6-D state, SDE-propagated particles, "

@@ -51,12 +51,13 @@ from auv_gym.estimators.metrics import (
     nees,
     versus_reference,
 )
+from auv_gym.estimators.paired import compare_to, significant
 from auv_gym.estimators.registry import default_names, resolve_all
 from auv_gym.estimators.runner import EstimatorRuns
 from auv_gym.estimators.scenarios import (
     BENCH_SCENARIOS,
     HARD_SCENARIOS,
-    SCENARIO_ALIASES,
+    RENAMED_SCENARIOS,
     bench_scenario,
 )
 from auv_gym.estimators.truth import Scenario, TruthSet, default_t_min
@@ -379,12 +380,39 @@ def closure_rows(closures: Sequence[ClosureReport]) -> list[dict[str, Any]]:
              "exact": None if c.exact is None else c.exact.as_dict()} for c in closures]
 
 
+def paired_baseline(report: ScenarioReport) -> str | None:
+    """The estimator the others are compared with: ``ekf2`` when it ran, else the first
+    closed-loop one (None when fewer than two closed-loop estimators ran)."""
+    closed = [k for k in report.metrics if k not in OPEN_LOOP]
+    if len(closed) < 2:
+        return None
+    return "ekf2" if "ekf2" in closed else closed[0]
+
+
+def paired_rows(report: ScenarioReport) -> list[dict[str, Any]]:
+    """The paired comparisons of every closed-loop estimator with :func:`paired_baseline`
+    on the same runs (:mod:`auv_gym.estimators.paired`; ``significant`` after Bonferroni
+    over the scenario's tests)."""
+    base = paired_baseline(report)
+    if base is None:
+        return []
+    others = [k for k in report.metrics if k not in OPEN_LOOP]
+    diffs = compare_to(report.metrics, base, others)
+    return [{"scenario": report.scenario.name, **d.as_dict(), "significant": sig}
+            for d, sig in zip(diffs, significant(diffs))]
+
+
 def results_document(reports: Sequence[ScenarioReport], closures: Sequence[ClosureReport],
                      speed: Mapping[str, Any] | None, settings: Mapping[str, Any],
                      ) -> dict[str, Any]:
-    """The command's JSON: ``rows``, ``predictor_check``, ``closure_check``,
-    ``ukf_speedup``, ``settings``."""
-    return {"rows": rows(reports), "predictor_check": predictor_check_rows(reports),
+    """The command's JSON: ``rows``, ``paired``, ``per_run``, ``predictor_check``,
+    ``closure_check``, ``ukf_speedup``, ``settings``."""
+    return {"rows": rows(reports),
+            "paired": [d for r in reports for d in paired_rows(r)],
+            "per_run": [{"scenario": r.scenario.name, "estimator": k,
+                         **{s: v.tolist() for s, v in (m.per_run or {}).items()}}
+                        for r in reports for k, m in r.metrics.items()],
+            "predictor_check": predictor_check_rows(reports),
             "closure_check": closure_rows(closures),
             "ukf_speedup": None if speed is None else dict(speed),
             "settings": dict(settings)}
@@ -430,6 +458,32 @@ def benchmark_table(reports: Sequence[ScenarioReport]) -> str:
                  + [_f(d["log_likelihood"], ".1f"), _f(d["us_per_predict"], ".0f"),
                     _f(d["us_per_update"], ".0f")])
         lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _p(p: float) -> str:
+    return "–" if not math.isfinite(p) else (f"{p:.0e}" if p < 1e-3 else f"{p:.3f}")
+
+
+def paired_table(reports: Sequence[ScenarioReport]) -> str:
+    """Markdown: per scenario, each closed-loop estimator against the baseline on the same
+    runs (ratio or difference, paired t-test p; **bold** = significant, Bonferroni)."""
+    head = ["scenario", "estimator", "vs", "RMSE v ratio (p)", "RMSE ω ratio (p)",
+            "ΔANEES ± SE (p)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in reports:
+        by: dict[str, dict[str, dict[str, Any]]] = {}
+        for d in paired_rows(r):
+            by.setdefault(d["a"], {})[d["score"]] = d
+        for name, sc in by.items():
+            def cell(d: dict[str, Any], text: str) -> str:
+                t = f"{text} ({_p(d['p_value'])})"
+                return f"**{t}**" if d["significant"] else t
+            lin, ang, ne = sc["mse_linear"], sc["mse_angular"], sc["nees"]
+            lines.append("| " + " | ".join([
+                r.scenario.name, name, lin["b"], cell(lin, f"{lin['ratio']:.3f}"),
+                cell(ang, f"{ang['ratio']:.3f}"),
+                cell(ne, f"{ne['diff']:+.2f} ± {ne['se']:.2f}")]) + " |")
     return "\n".join(lines)
 
 
@@ -513,6 +567,14 @@ def markdown_report(reports: Sequence[ScenarioReport], closures: Sequence[Closur
         "log-lik: total log-likelihood of the readings per run. µs: median wall time per "
         "predict / update step.")
     out += ["", benchmark_table(reports), ""]
+    if any(paired_rows(r) for r in reports):
+        out += ["### Paired differences (same truth runs)", "",
+                "Each closed-loop estimator against the scenario's baseline (ekf2 when it "
+                "ran) on the same runs: RMSE ratio sqrt(mean MSE / mean MSE of the "
+                "baseline), ANEES difference with its standard error; p of the paired "
+                "t-test on the N per-run scores (scipy.stats.ttest_rel). **Bold**: "
+                "significant at 5% after Bonferroni over the scenario's tests.", "",
+                paired_table(reports), ""]
     entries = [(r.scenario.name, r.check_times, r.check) for r in reports if r.check is not None]
     if entries:
         m = entries[0][2].n_samples
@@ -686,9 +748,28 @@ def write_report(out_dir: str | Path, reports: Sequence[ScenarioReport],
     return Path(out_dir)
 
 
-__all__ = ["BENCH_SCENARIOS", "CLOSURE_SCENARIOS", "CLOSURE_TIMES", "HARD_SCENARIOS",
-           "OPEN_LOOP", "ROW_KEYS", "SCENARIO_ALIASES", "ClosureReport", "ExactComparison",
-           "ExampleRun",
-           "ScenarioReport", "bench_scenario", "benchmark_table", "check_table",
-           "markdown_report", "plot_scenario", "results_document", "row", "rows",
-           "run_closure", "run_scenario", "write_recording", "write_report"]
+__all__ = [
+    "BENCH_SCENARIOS",
+    "CLOSURE_SCENARIOS",
+    "CLOSURE_TIMES",
+    "HARD_SCENARIOS",
+    "OPEN_LOOP",
+    "RENAMED_SCENARIOS",
+    "ROW_KEYS",
+    "ClosureReport",
+    "ExactComparison",
+    "ExampleRun",
+    "ScenarioReport",
+    "bench_scenario",
+    "benchmark_table",
+    "check_table",
+    "markdown_report",
+    "plot_scenario",
+    "results_document",
+    "row",
+    "rows",
+    "run_closure",
+    "run_scenario",
+    "write_recording",
+    "write_report",
+]

@@ -3,7 +3,7 @@ ones (where they should not), and custom scenarios from a YAML file.
 
 :data:`BENCH_SCENARIOS` maps a name to a factory and a one-line description (the CLI's
 ``--scenario`` choices and help come from it). The easy scenarios are the library's
-``paper-low``, ``paper-high``, ``rough-sea``, ``thrust`` and the sensor subsets
+``paper-low``, ``paper-high``, ``rough-sea``, ``force-proportional`` and the sensor subsets
 ``dvl-only``/``gyro-only`` on paper-high's truth. The hard ones model what real AUV
 operations produce and the Gaussian closure cannot represent:
 
@@ -100,8 +100,8 @@ BENCH_SCENARIOS: dict[str, ScenarioSpec] = {
     "paper-low": ScenarioSpec(lambda: scenario("paper-low"), "eq. 9 noise, both sensors"),
     "paper-high": ScenarioSpec(lambda: scenario("paper-high"), "eq. 10 noise, both sensors"),
     "rough-sea": ScenarioSpec(lambda: scenario("rough-sea"), "10 × eq. 10"),
-    "thrust": ScenarioSpec(lambda: scenario("thrust"),
-                           "force-proportional noise under a constant force"),
+    "force-proportional": ScenarioSpec(lambda: scenario("force-proportional"),
+                                       "force-proportional noise under a constant force"),
     "dvl-only": ScenarioSpec(lambda: scenario("paper-high").replace(
         name="dvl-only", sensors=SensorSuite(gyro=None)), "paper-high, DVL alone"),
     "gyro-only": ScenarioSpec(lambda: scenario("paper-high").replace(
@@ -113,19 +113,20 @@ BENCH_SCENARIOS: dict[str, ScenarioSpec] = {
     "dvl-outliers": ScenarioSpec(_dvl_outliers, "paper-high, 10% DVL outliers at 30 σ "
                                  "(hard)"),
 }
-#: Other accepted spellings.
-SCENARIO_ALIASES = {"force-proportional": "thrust"}
+#: Former names, refused with a pointer to the one spelling (no aliases: one name each).
+RENAMED_SCENARIOS = {"thrust": "force-proportional"}
 #: The scenarios chosen to separate methods.
 HARD_SCENARIOS = ("dvl-gaps", "tumble", "dvl-outliers")
 
 
 def bench_scenario(name: str) -> Scenario:
-    """The benchmark scenario ``name`` (a key of :data:`BENCH_SCENARIOS` or an alias)."""
-    key = SCENARIO_ALIASES.get(name, name)
-    if key not in BENCH_SCENARIOS:
-        known = ", ".join((*BENCH_SCENARIOS, *SCENARIO_ALIASES))
-        raise ValueError(f"unknown scenario {name!r}; known: {known}")
-    return BENCH_SCENARIOS[key].factory()
+    """The benchmark scenario ``name`` (a key of :data:`BENCH_SCENARIOS`)."""
+    if name not in BENCH_SCENARIOS:
+        hint = (f" (renamed {RENAMED_SCENARIOS[name]!r})" if name in RENAMED_SCENARIOS
+                else "")
+        raise ValueError(f"unknown scenario {name!r}{hint}; known: "
+                         f"{', '.join(BENCH_SCENARIOS)}")
+    return BENCH_SCENARIOS[name].factory()
 
 
 # ---------------------------------------------------------------------------------------

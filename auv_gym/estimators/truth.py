@@ -110,13 +110,15 @@ def _thrust_tau() -> tuple[float, ...]:
     return (0.1 * m, 0.05 * m, 0.05 * m, 0.01 * ix, -0.01 * iy, 0.01 * iz)
 
 
-#: The benchmark scenarios; ``thrust`` has force-proportional noise under a constant force.
+#: The benchmark scenarios; ``force-proportional`` has force-proportional noise under a
+#: constant force (the project's one spelling, as ``--noise force-proportional`` elsewhere).
 SCENARIOS: dict[str, Scenario] = {
     "paper-low": Scenario("paper-low", noise=PAPER_LOW),
     "paper-high": Scenario("paper-high", noise=PAPER_HIGH),
     "rough-sea": Scenario("rough-sea", noise=ROUGH_SEA),
-    "thrust": Scenario("thrust", noise=ForceProportionalNoise((0.2,) * STATE_DIM),
-                       tau=_thrust_tau()),
+    "force-proportional": Scenario("force-proportional",
+                                   noise=ForceProportionalNoise((0.2,) * STATE_DIM),
+                                   tau=_thrust_tau()),
 }
 
 

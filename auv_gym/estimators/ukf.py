@@ -22,6 +22,14 @@
   linearization (Q = b bᵀ Δ + O(Δ²)), added to the sigma-point spread of the
   deterministic flow.
 
+**Cubature variant** (``ckf``, :func:`cubature_points`): the same filter with α = 1, β = 0,
+κ = 0, so λ = 0 and both centre weights vanish: the 2n points x ± √n L_k (L a Cholesky
+factor of P) with weights 1/(2n) are the third-degree spherical-radial cubature rule of
+Arasaratnam & Haykin 2009 ("Cubature Kalman filters", IEEE TAC 54(6), eq. 34-35); the
+zero-weight centre point changes nothing. It differs from the default UKF only by the
+β-term of the covariance, Wc₀ (χ₀ - x̄)(χ₀ - x̄)ᵀ with Wc₀ = 2: the nonlinear flow's shift
+of the mean (a test checks that identity).
+
 The update is filterpy's (``P - K S Kᵀ``); the base class symmetrizes and repairs it, and
 the sigma points are regenerated from the posterior after every update, so two sensors
 that fire at the same instant are fused sequentially and correctly.
@@ -164,6 +172,12 @@ def merwe_points(alpha: float = 1.0, beta: float = 2.0,
                  kappa: float = 0.0) -> VectorMerwePoints:
     """Merwe scaled sigma points for the 6-D state (defaults: see module)."""
     return VectorMerwePoints(STATE_DIM, alpha=alpha, beta=beta, kappa=kappa)
+
+
+def cubature_points() -> VectorMerwePoints:
+    """The third-degree cubature rule of the CKF (module docstring) as filterpy sigma
+    points: Merwe's with α = 1, β = 0, κ = 0 (centre weight 0, the others 1/(2n))."""
+    return merwe_points(alpha=1.0, beta=0.0, kappa=0.0)
 
 
 def sigma_point_moment_rhs(mean: npt.ArrayLike, P: npt.ArrayLike, tau: npt.ArrayLike,
