@@ -152,6 +152,46 @@ def test_rescue_step_gives_the_kalman_posterior_of_the_first_precise_reading(cls
     assert np.max(np.abs(np.diag(plain.P)[3:] / np.diag(P_post)[3:] - 1)) > 0.3
 
 
+def test_rbpf_dvl_rescue_gives_the_kalman_posterior_and_moves_omega():
+    # A prior whose v is tied to ω (v - m_v = 2 (ω - m_ω) + small): the particles' Kalman
+    # means of v spread 10 DVL σ apart, so weighting a DVL reading alone leaves a few particles;
+    # the joint (m_v, ω) rescue must give the Kalman posterior of the (Gaussian) prior,
+    # ω included, which the reading moves only through the v-ω correlation.
+    from auv_gym.sensors import dvl
+
+    sc = bench_scenario("paper-high")
+    s = dvl()
+    A = np.zeros((6, 6))
+    A[3:, 3:] = 0.05 * np.eye(3)
+    A[:3, 3:] = 0.1 * np.eye(3)
+    A[:3, :3] = 0.002 * np.eye(3)
+    P0 = A @ A.T
+    n = 4000
+    f = RaoBlackwellizedPF(sc.params, sc.noise, sc.tau_array, n_particles=n, seed=12)
+    f.reset(sc.m0, P0)
+    f.predict_to(1e-4)
+    m_prior, P_prior = f.x.copy(), f.P.copy()
+    z = sc.m0[:3] + np.array([0.08, -0.06, 0.1])  # about one prior σ off in each axis
+    f.update(s, z)
+    assert f.rescues == 1
+    H = s.H
+    S = H @ P_prior @ H.T + s.R
+    K = P_prior @ H.T @ np.linalg.inv(S)
+    m_post = m_prior + K @ (z - H @ m_prior)
+    P_post = P_prior - K @ S @ K.T
+    se = np.sqrt(np.diag(P_post) / n)
+    assert np.all(np.abs(f.x - m_post) < 5 * se + 2e-5), (f.x - m_post) / se
+    assert np.abs(m_post[3:] - m_prior[3:]).min() > 0.02  # ω did move
+    np.testing.assert_allclose(np.diag(f.P), np.diag(P_post), rtol=0.15)
+    # Without the rescue step the same reading collapses the weights.
+    plain = RaoBlackwellizedPF(sc.params, sc.noise, sc.tau_array, n_particles=n, seed=12,
+                               ess_rescue=0.0)
+    plain.reset(sc.m0, P0)
+    plain.predict_to(1e-4)
+    plain.update(s, z)
+    assert np.max(np.abs(plain.x - m_post) / se) > 10  # (seeds 0-5: 30-47 SE off)
+
+
 @pytest.fixture(scope="module")
 def easy_truth():
     sc = bench_scenario("paper-high").replace(t_end=2.0)

@@ -215,7 +215,64 @@ def check_particle_options(n_particles: Any, dt: Any, ess_resample: Any, ess_res
             raise ValueError(f"{nm} must be in [0, 1), got {v}")
 
 
-class ParticleFilter(Estimator):
+def reweight_or_resample(X: Array, new_logw: Array, ess_resample: float, jitter: float,
+                         rng: np.random.Generator
+                         ) -> tuple[Array, Array, npt.NDArray[np.int64] | None]:
+    """After a reading that did not need the rescue step: keep the new log-weights, or,
+    when the effective sample size falls below ``ess_resample · N``, resample
+    (systematic) and jitter with the Liu–West kernel (mean and covariance kept).
+
+    Returns (particles, log-weights, the resampled indices or None); the caller moves any
+    per-particle data of its own (the RBPF's Kalman filters) by the indices."""
+    wn = normalized(new_logw)
+    if ess(wn) < ess_resample * X.shape[0]:
+        idx = systematic_resample(wn, rng)
+        return liu_west_jitter(X, wn, idx, jitter, rng), np.zeros(X.shape[0]), idx
+    return X, new_logw - np.max(new_logw), None
+
+
+class WeightedParticles(Estimator):
+    """What the PF and the RBPF share: options, generator, rescue count, reset and the
+    redraw after a repaired belief. Subclasses define ``_draw(x0, P0)`` (particles and
+    zero log-weights ``logw`` from N(x0, P0)) and ``_moments()`` (``x``, ``P``)."""
+
+    def __init__(self, params: VehicleParams, noise: NoiseModel, tau: npt.ArrayLike,
+                 n_particles: int, dt: float, ess_resample: float, ess_rescue: float,
+                 jitter: float, seed: int | None, name: str) -> None:
+        super().__init__(params, noise, tau)
+        check_particle_options(n_particles, dt, ess_resample, ess_rescue, jitter)
+        self.n = int(n_particles)
+        self.ess_resample = float(ess_resample)
+        self.ess_rescue = float(ess_rescue)
+        self.jitter = float(jitter)
+        self.rng = np.random.default_rng(seed)
+        self.name = name
+        self.rescues = 0
+        self.logw = np.zeros(self.n)
+        self.x = np.zeros(STATE_DIM)
+        self.P = np.eye(STATE_DIM)
+
+    def _draw(self, x0: Array, P0: Array) -> None:  # pragma: no cover (abstract)
+        raise NotImplementedError
+
+    def _moments(self) -> None:  # pragma: no cover (abstract)
+        raise NotImplementedError
+
+    def _needs_rescue(self, new_logw: Array) -> bool:
+        return ess(normalized(new_logw)) < self.ess_rescue * self.n
+
+    def _reset(self, x0: Array, P0: Array) -> None:
+        self._draw(x0, P0)
+        self.rescues = 0
+        self._moments()
+
+    def _set_belief(self, x: Array, P: Array, changed: bool) -> None:
+        super()._set_belief(x, P, changed)
+        if changed:  # repaired or rolled back: the particles must match the belief again
+            self._draw(x, P)
+
+
+class ParticleFilter(WeightedParticles):
     """Particle filter with SDE-propagated particles (module docstring).
 
     Args:
@@ -236,21 +293,12 @@ class ParticleFilter(Estimator):
                  n_particles: int = 2000, dt: float = 0.01,
                  ess_resample: float = 0.5, ess_rescue: float = 0.1, jitter: float = 0.1,
                  seed: int | None = 0, name: str = "pf") -> None:
-        super().__init__(params, noise, tau)
-        check_particle_options(n_particles, dt, ess_resample, ess_rescue, jitter)
-        self.n = int(n_particles)
+        super().__init__(params, noise, tau, n_particles, dt, ess_resample, ess_rescue,
+                         jitter, seed, name)
         self.sde_dt = float(dt)
-        self.ess_resample = float(ess_resample)
-        self.ess_rescue = float(ess_rescue)
-        self.jitter = float(jitter)
-        self.rng = np.random.default_rng(seed)
         self.g = noise.diag(self.tau, params)
         self._f = self.tau * params.input_scale
         self._c = np.asarray(params.inertia_terms, dtype=np.float64)
-        self.name = name
-        self.rescues = 0
-        self.x = np.zeros(STATE_DIM)
-        self.P = np.eye(STATE_DIM)
 
     def _moments(self) -> None:
         self.x, self.P = weighted_moments(self.X, normalized(self.logw))
@@ -259,11 +307,6 @@ class ParticleFilter(Estimator):
         L = _chol_psd(P0)
         self.X = x0 + self.rng.standard_normal((self.n, STATE_DIM)) @ L.T
         self.logw = np.zeros(self.n)
-
-    def _reset(self, x0: Array, P0: Array) -> None:
-        self._draw(x0, P0)
-        self.rescues = 0
-        self._moments()
 
     def _predict(self, dt: float) -> None:
         n = max(1, math.ceil(dt / self.sde_dt - 1e-12))
@@ -276,23 +319,13 @@ class ParticleFilter(Estimator):
         cols = list(sensor.indices)
         w = normalized(self.logw)
         y, S = predictive_innovation(self.X[:, cols], w, z, sensor.R)
-        ll = sensor.log_likelihood(z - self.X[:, cols])
-        new = self.logw + ll
-        wn = normalized(new)
-        if ess(wn) < self.ess_rescue * self.n:
+        new = self.logw + sensor.log_likelihood(z - self.X[:, cols])
+        if self._needs_rescue(new):
             _, self.X = regularized_adapted_step(self.X, w, sensor, z, cols, self.rng)
             self.logw = np.zeros(self.n)
             self.rescues += 1
-        elif ess(wn) < self.ess_resample * self.n:
-            idx = systematic_resample(wn, self.rng)
-            self.X = liu_west_jitter(self.X, wn, idx, self.jitter, self.rng)
-            self.logw = np.zeros(self.n)
         else:
-            self.logw = new - np.max(new)
+            self.X, self.logw, _ = reweight_or_resample(self.X, new, self.ess_resample,
+                                                        self.jitter, self.rng)
         self._moments()
         return y, S
-
-    def _set_belief(self, x: Array, P: Array, changed: bool) -> None:
-        super()._set_belief(x, P, changed)
-        if changed:  # repaired or rolled back: particles must match the belief again
-            self._draw(x, P)

@@ -18,17 +18,31 @@ Between readings, per substep h ≤ ``dt``: ω by the stochastic Heun scheme (st
 the midpoint ω̄: Φ = exp(-[ω̄]× h) (Rodrigues), m_v ← Φ m_v + Φ_{h/2} (F/m) h,
 P_v ← Φ P_v Φᵀ + Φ_{h/2} diag(g_v²) Φ_{h/2}ᵀ h.
 
-Weighting, resampling and the rescue step that keeps the first precise reading from
-collapsing the particles are those of :mod:`auv_gym.estimators.particle` (on ω; a rescued
-or jittered particle keeps its parent's Kalman filter for v). The belief (``x``, ``P``)
-is the mixture's mean and covariance.
+Weighting, resampling and jitter are those of :mod:`auv_gym.estimators.particle` (on ω; a
+resampled or jittered particle keeps its parent's Kalman filter for v). The belief (``x``,
+``P``) is the mixture's mean and covariance.
 
-Known limitation (measured, README): the rescue step covers ω readings only. Without a
-gyro, when the particles' v predictions spread far beyond each particle's own Kalman
-covariance (a wide ω prior, or a long DVL gap), a DVL reading degenerates the weights and
-the filter becomes overconfident (``tumble``, ``dvl-gaps``); it is a valid reference
-posterior only where its own NEES is consistent (the gyro scenarios). The fix is a rescue
-on the joint (v, ω) kernel for v readings.
+Two rescue steps keep a precise reading from collapsing the weights (whenever plain
+weighting would leave an effective sample size below ``ess_rescue · N``); both are the
+regularized, fully adapted step of :func:`~auv_gym.estimators.particle.
+regularized_adapted_step` (Pitt & Shephard 1999 on the kernel-smoothed prior of Musso,
+Oudjane & Le Gland 2001), exact as N grows:
+
+* a gyro reading: on the ω particles (a rescued particle keeps its parent's v filter);
+* a DVL reading (:meth:`RaoBlackwellizedPF._rescue_velocity`): on the **joint** (m_v, ω)
+  cloud, each particle's Kalman mean of v and its ω. With Liu–West shrinkage the prior is
+  the mixture Σ_j W_j N((m_v, ω); c_j, B) × N(v; m_v, P_v,j), B = h² Σ (Σ the particles'
+  weighted covariance of (m_v, ω), c_j = a (m_v,j, ω_j) + (1 - a) mean, a² = 1 - h²),
+  which keeps the mixture's mean and covariance. For z = H v + r every component is
+  linear-Gaussian: parents are drawn ∝ W_j N(z; H c_v,j, H (B_vv + P_v,j) Hᵀ + R_c), the
+  kernel offset u = (u_v, u_ω) from its Gaussian posterior given z, then the child's
+  Kalman filter of v from N(c_v,j + u_v, P_v,j) updated by z. So a DVL reading moves ω
+  as well, through the particles' own (m_v, ω) covariance: the rotation of v by an
+  uncertain ω, where the weights of a long gap or a wide ω prior degenerate.
+
+Without a rescue for v readings (before this step) the RBPF collapsed in ``tumble`` and
+``dvl-gaps`` (README: ANEES 10⁴ and 10¹⁰); it is a valid reference posterior only where its
+own NEES is consistent, which the benchmark reports.
 """
 
 from __future__ import annotations
@@ -40,18 +54,18 @@ import numpy.typing as npt
 from numba import njit
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
-from auv_gym.estimators.base import Estimator
 from auv_gym.estimators.particle import (
+    WeightedParticles,
     _chol_psd,
-    check_particle_options,
-    ess,
     gaussian_logpdf,
-    liu_west_jitter,
     noise_components,
     normalized,
     predictive_innovation,
     regularized_adapted_step,
+    reweight_or_resample,
+    silverman_h,
     systematic_resample,
+    weighted_moments,
 )
 from auv_gym.noise import NoiseModel
 from auv_gym.sensors import Sensor
@@ -158,7 +172,7 @@ def _substeps(w: Array, mv: Array, Pv: Array, h: float, normals: Array, gw: Arra
             w[i, 0], w[i, 1], w[i, 2] = wn[0], wn[1], wn[2]
 
 
-class RaoBlackwellizedPF(Estimator):
+class RaoBlackwellizedPF(WeightedParticles):
     """RBPF on the paper's model (module docstring).
 
     Args:
@@ -168,7 +182,8 @@ class RaoBlackwellizedPF(Estimator):
         n_particles: N, >= 10.
         dt: largest substep, s.
         ess_resample, ess_rescue, jitter: as in
-            :class:`~auv_gym.estimators.particle.ParticleFilter`.
+            :class:`~auv_gym.estimators.particle.ParticleFilter` (the rescue covers gyro
+            and DVL readings).
         seed: the estimator's generator (runs continue the stream).
         name: report label.
     """
@@ -177,14 +192,9 @@ class RaoBlackwellizedPF(Estimator):
                  n_particles: int = 1000, dt: float = 0.01, ess_resample: float = 0.5,
                  ess_rescue: float = 0.1, jitter: float = 0.1, seed: int | None = 0,
                  name: str = "rbpf") -> None:
-        super().__init__(params, noise, tau)
-        check_particle_options(n_particles, dt, ess_resample, ess_rescue, jitter)
-        self.n = int(n_particles)
+        super().__init__(params, noise, tau, n_particles, dt, ess_resample, ess_rescue,
+                         jitter, seed, name)
         self.sub_dt = float(dt)
-        self.ess_resample = float(ess_resample)
-        self.ess_rescue = float(ess_rescue)
-        self.jitter = float(jitter)
-        self.rng = np.random.default_rng(seed)
         g = noise.diag(self.tau, params)
         self.qv = np.square(g[:3])
         self.gw = g[3:].copy()
@@ -192,10 +202,6 @@ class RaoBlackwellizedPF(Estimator):
         self.fm = self.tau[:3] / p.mass
         self.cw = self.tau[3:] / np.array([p.Ix, p.Iy, p.Iz])
         self.k = np.array([(p.Iy - p.Iz) / p.Ix, (p.Iz - p.Ix) / p.Iy, (p.Ix - p.Iy) / p.Iz])
-        self.name = name
-        self.rescues = 0
-        self.x = np.zeros(STATE_DIM)
-        self.P = np.eye(STATE_DIM)
 
     # -- model -------------------------------------------------------------------------
     def _c(self, w: Array) -> Array:
@@ -232,11 +238,6 @@ class RaoBlackwellizedPF(Estimator):
         self.Pv = np.broadcast_to(Pc, (self.n, 3, 3)).copy()
         self.logw = np.zeros(self.n)
 
-    def _reset(self, x0: Array, P0: Array) -> None:
-        self._draw(x0, P0)
-        self.rescues = 0
-        self._moments()
-
     def _predict(self, dt: float) -> None:
         n = max(1, math.ceil(dt / self.sub_dt - 1e-12))
         normals = self.rng.standard_normal((n, self.n, 3))
@@ -248,14 +249,11 @@ class RaoBlackwellizedPF(Estimator):
         self._moments()
 
     # -- updates -----------------------------------------------------------------------
-    def _resample_if_needed(self, wn: Array) -> None:
-        if ess(wn) < self.ess_resample * self.n:
-            idx = systematic_resample(wn, self.rng)
-            self.w = liu_west_jitter(self.w, wn, idx, self.jitter, self.rng)
+    def _reweight(self, new_logw: Array) -> None:
+        self.w, self.logw, idx = reweight_or_resample(self.w, new_logw, self.ess_resample,
+                                                      self.jitter, self.rng)
+        if idx is not None:
             self.mv, self.Pv = self.mv[idx], self.Pv[idx]
-            self.logw = np.zeros(self.n)
-        else:
-            self.logw = np.log(np.maximum(wn, 1e-300))
 
     def _update(self, sensor: Sensor, z: Array) -> tuple[Array, Array]:
         idx = list(sensor.indices)
@@ -270,16 +268,38 @@ class RaoBlackwellizedPF(Estimator):
         w = normalized(self.logw)
         y, S = predictive_innovation(self.w[:, cols], w, z, sensor.R)
         new = self.logw + sensor.log_likelihood(z - self.w[:, cols])
-        wn = normalized(new)
-        if ess(wn) < self.ess_rescue * self.n:
+        if self._needs_rescue(new):
             parents, self.w = regularized_adapted_step(self.w, w, sensor, z, cols, self.rng)
             self.mv, self.Pv = self.mv[parents], self.Pv[parents]
             self.logw = np.zeros(self.n)
             self.rescues += 1
         else:
-            self._resample_if_needed(wn)
+            self._reweight(new)
         self._moments()
         return y, S
+
+    def _kalman(self, mv: Array, Pv: Array, z: Array, cols: list[int], R: Array
+                ) -> tuple[Array, Array]:
+        """Each particle's Kalman update of v (N, 3), (N, 3, 3) by reading z = v[cols] + r,
+        r ~ N(0, R[n]) (Joseph form)."""
+        S = Pv[:, cols][:, :, cols] + R
+        PHt = Pv[:, :, cols]  # (N, 3, d)
+        K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, 1, 2)), 1, 2)  # (N, 3, d)
+        mv = mv + np.einsum("nij,nj->ni", K, z - mv[:, cols])
+        IKH = np.broadcast_to(np.eye(3), (mv.shape[0], 3, 3)).copy()
+        IKH[:, :, cols] -= K
+        Pv = IKH @ Pv @ np.swapaxes(IKH, 1, 2) + K @ R @ np.swapaxes(K, 1, 2)
+        return mv, 0.5 * (Pv + np.swapaxes(Pv, 1, 2))
+
+    def _components(self, logp: Array, total: Array, rows: npt.NDArray[np.int64]
+                    ) -> npt.NDArray[np.int64]:
+        """The noise component of each reading per particle ``rows``, drawn from its
+        posterior probability exp(logp - total) (all 0 for a one-component noise)."""
+        if logp.shape[0] == 1:
+            return np.zeros(rows.size, dtype=np.int64)
+        pc = np.exp(logp[:, rows] - total[rows])
+        return np.minimum((self.rng.random(rows.size)[None, :] > np.cumsum(pc, axis=0))
+                          .sum(axis=0), logp.shape[0] - 1)
 
     def _update_velocity(self, sensor: Sensor, z: Array, cols: list[int]
                          ) -> tuple[Array, Array]:
@@ -290,29 +310,50 @@ class RaoBlackwellizedPF(Estimator):
         dz = hx - mz
         S_pred = np.einsum("n,nij->ij", w, Phh) + (dz * w[:, None]).T @ dz + sensor.R
         y_pred = z - mz
-        yi = z - hx
         comps = noise_components(sensor)
-        logp = np.stack([math.log(p) + gaussian_logpdf(yi, Phh + Rc) for p, Rc in comps])
+        logp = np.stack([math.log(p) + gaussian_logpdf(z - hx, Phh + Rc) for p, Rc in comps])
         total = np.logaddexp.reduce(logp, axis=0) if len(comps) > 1 else logp[0]
-        comp = np.zeros(self.n, dtype=np.int64)
-        if len(comps) > 1:
-            pc = np.exp(logp - total)
-            comp = np.minimum((self.rng.random(self.n)[None, :] > np.cumsum(pc, axis=0))
-                              .sum(axis=0), len(comps) - 1)
-        Rsel = np.stack([Rc for _, Rc in comps])[comp]  # (N, d, d)
-        S = Phh + Rsel
-        PHt = self.Pv[:, :, cols]  # (N, 3, d)
-        K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, 1, 2)), 1, 2)  # (N, 3, d)
-        self.mv = self.mv + np.einsum("nij,nj->ni", K, yi)
-        IKH = np.broadcast_to(np.eye(3), (self.n, 3, 3)).copy()
-        IKH[:, :, cols] -= K
-        self.Pv = IKH @ self.Pv @ np.swapaxes(IKH, 1, 2) + K @ Rsel @ np.swapaxes(K, 1, 2)
-        self.Pv = 0.5 * (self.Pv + np.swapaxes(self.Pv, 1, 2))
-        self._resample_if_needed(normalized(self.logw + total))
+        new = self.logw + total
+        if self._needs_rescue(new):
+            self._rescue_velocity(sensor, z, cols, w)
+            self.rescues += 1
+        else:
+            comp = self._components(logp, total, np.arange(self.n))
+            Rsel = np.stack([Rc for _, Rc in comps])[comp]  # (N, d, d)
+            self.mv, self.Pv = self._kalman(self.mv, self.Pv, z, cols, Rsel)
+            self._reweight(new)
         self._moments()
         return y_pred, S_pred
 
-    def _set_belief(self, x: Array, P: Array, changed: bool) -> None:
-        super()._set_belief(x, P, changed)
-        if changed:  # repaired or rolled back: the particles must match the belief again
-            self._draw(x, P)
+    def _rescue_velocity(self, sensor: Sensor, z: Array, cols: list[int], w: Array) -> None:
+        """The joint (m_v, ω) rescue step of a DVL reading (module docstring)."""
+        n, d = self.n, len(cols)
+        h = silverman_h(n, STATE_DIM)
+        a = math.sqrt(1.0 - h * h)
+        Y = np.concatenate([self.mv, self.w], axis=1)  # (N, 6): v's Kalman means, ω
+        m, Sig = weighted_moments(Y, w)
+        cen = a * Y + (1.0 - a) * m
+        B = h * h * Sig
+        Bhh, Bh = B[np.ix_(cols, cols)], B[cols, :]  # (d, d), (d, 6)
+        Phh = self.Pv[:, cols][:, :, cols]
+        y = z - cen[:, cols]
+        comps = noise_components(sensor)
+        logp = np.stack([math.log(p) + gaussian_logpdf(y, Bhh + Phh + Rc)
+                         for p, Rc in comps])
+        total = np.logaddexp.reduce(logp, axis=0) if len(comps) > 1 else logp[0]
+        par = systematic_resample(normalized(np.log(np.maximum(w, 1e-300)) + total),
+                                  self.rng)
+        comp = self._components(logp, total, par)
+        Rsel = np.stack([Rc for _, Rc in comps])[comp]  # (N, d, d)
+        # Kernel offset u | z, per child: gain B_{:,h} S⁻¹ with S = B_hh + P_v,hh + R.
+        S = Bhh + Phh[par] + Rsel
+        Ku = np.swapaxes(np.linalg.solve(S, np.broadcast_to(Bh, (n, d, STATE_DIM))), 1, 2)
+        u_mean = np.einsum("nij,nj->ni", Ku, y[par])
+        u_cov = B - Ku @ Bh
+        u = u_mean + np.einsum("nij,nj->ni", _chol_psd(u_cov),
+                               self.rng.standard_normal((n, STATE_DIM)))
+        c = cen[par] + u
+        self.w = np.ascontiguousarray(c[:, 3:])
+        self.mv, self.Pv = self._kalman(np.ascontiguousarray(c[:, :3]), self.Pv[par], z,
+                                        cols, Rsel)
+        self.logw = np.zeros(n)
