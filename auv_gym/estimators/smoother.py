@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -49,51 +50,56 @@ def _finish(runs: EstimatorRuns, xs: Array, Ps: Array, walls: list[float],
                                update_wall=np.asarray(walls))
 
 
+#: One backward step's model: (x_k, P_k, Δ) -> (x_{k+1|k}, P_{k+1|k}, gain C_k).
+Step = Callable[[Array, Array, float], tuple[Array, Array, Array]]
+
+
+def _rts(runs: EstimatorRuns, step: Step) -> EstimatorRuns:
+    """The RTS recursion over every run (module docstring), the model in ``step``:
+    x^s_k = x_k + C_k (x^s_{k+1} - x_{k+1|k}), P^s_k = P_k + C_k (P^s_{k+1} - P_{k+1|k}) C_kᵀ."""
+    dts = np.diff(runs.times)
+    xs = runs.x.copy()
+    Ps = runs.P.copy()
+    walls: list[float] = []
+    for i in range(runs.x.shape[0]):
+        X, P = runs.x[i], runs.P[i]
+        c = time.perf_counter()
+        for k in range(dts.size - 1, -1, -1):
+            xp, Pp, C = step(X[k], P[k], float(dts[k]))
+            xs[i, k] = X[k] + C @ (xs[i, k + 1] - xp)
+            Ps[i, k] = _psd(P[k] + C @ (Ps[i, k + 1] - Pp) @ C.T)
+        walls.append((time.perf_counter() - c) / max(dts.size, 1))
+    return _finish(runs, xs, Ps, walls, "-rts")
+
+
 def rts_ukf(runs: EstimatorRuns, sc: Scenario) -> EstimatorRuns:
     """Unscented RTS smoothing of every run of a UKF track (module docstring)."""
     ukf = BatchedUKF(sc.params, sc.noise, sc.tau_array)
     pts = ukf.points_fn
     Wm, Wc = np.asarray(pts.Wm), np.asarray(pts.Wc)
     Qc = diffusion_cov(sc.noise, sc.tau_array, sc.params)
-    dts = np.diff(runs.times)
-    xs = runs.x.copy()
-    Ps = runs.P.copy()
-    walls: list[float] = []
-    for i in range(runs.x.shape[0]):
-        X, P = runs.x[i], runs.P[i]
-        c = time.perf_counter()
-        for k in range(dts.size - 1, -1, -1):
-            chi = pts.sigma_points(X[k], P[k])
-            f = drift_rk4(chi, sc.tau_array, sc.params, dts[k], ukf.max_step)
-            xp = Wm @ f
-            df = f - xp
-            Pp = (df * Wc[:, None]).T @ df + process_noise(jacobian(X[k], sc.params), Qc,
-                                                           dts[k])
-            D = ((chi - X[k]) * Wc[:, None]).T @ df
-            C = np.linalg.solve(Pp, D.T).T
-            xs[i, k] = X[k] + C @ (xs[i, k + 1] - xp)
-            Ps[i, k] = _psd(P[k] + C @ (Ps[i, k + 1] - Pp) @ C.T)
-        walls.append((time.perf_counter() - c) / max(dts.size, 1))
-    return _finish(runs, xs, Ps, walls, "-rts")
+
+    def step(x: Array, P: Array, dt: float) -> tuple[Array, Array, Array]:
+        chi = pts.sigma_points(x, P)
+        f = drift_rk4(chi, sc.tau_array, sc.params, dt, ukf.max_step)
+        xp = Wm @ f
+        df = f - xp
+        Pp = (df * Wc[:, None]).T @ df + process_noise(jacobian(x, sc.params), Qc, dt)
+        D = ((chi - x) * Wc[:, None]).T @ df
+        return xp, Pp, np.linalg.solve(Pp, D.T).T
+
+    return _rts(runs, step)
 
 
 def rts_ekf(runs: EstimatorRuns, sc: Scenario, second_order: bool = True) -> EstimatorRuns:
     """Extended RTS smoothing of every run of an EKF track (module docstring)."""
     Qc = diffusion_cov(sc.noise, sc.tau_array, sc.params)
-    dts = np.diff(runs.times)
-    xs = runs.x.copy()
-    Ps = runs.P.copy()
-    walls: list[float] = []
-    for i in range(runs.x.shape[0]):
-        X, P = runs.x[i], runs.P[i]
-        c = time.perf_counter()
-        for k in range(dts.size - 1, -1, -1):
-            xp, _ = propagate_moments(X[k], P[k], sc.tau_array, dts[k], sc.params, sc.noise,
-                                      second_order=second_order)
-            Phi, Q = van_loan(jacobian(X[k], sc.params), Qc, dts[k])
-            Pp = Phi @ P[k] @ Phi.T + Q
-            C = np.linalg.solve(Pp, Phi @ P[k]).T  # P_k Φᵀ Pp⁻¹ (Pp symmetric)
-            xs[i, k] = X[k] + C @ (xs[i, k + 1] - xp)
-            Ps[i, k] = _psd(P[k] + C @ (Ps[i, k + 1] - Pp) @ C.T)
-        walls.append((time.perf_counter() - c) / max(dts.size, 1))
-    return _finish(runs, xs, Ps, walls, "-rts")
+
+    def step(x: Array, P: Array, dt: float) -> tuple[Array, Array, Array]:
+        xp, _ = propagate_moments(x, P, sc.tau_array, dt, sc.params, sc.noise,
+                                  second_order=second_order)
+        Phi, Q = van_loan(jacobian(x, sc.params), Qc, dt)
+        Pp = Phi @ P @ Phi.T + Q
+        return xp, Pp, np.linalg.solve(Pp, Phi @ P).T  # C = P_k Φᵀ Pp⁻¹ (Pp symmetric)
+
+    return _rts(runs, step)
