@@ -25,6 +25,12 @@ prior of Musso, Oudjane & Le Gland 2001):
 Otherwise the reading reweights the particles, and when the effective sample size falls
 below ``ess_resample · N`` they are resampled (systematic) and jittered with the same
 Liu–West kernel at a small ``jitter`` (mean and covariance kept).
+
+The default ``ess_rescue = 0.5`` (= ``ess_resample``: every reading that would need a
+resample takes the rescue step) is measured: in ``tumble`` (no gyro, ω prior σ 0.3 rad/s,
+10 runs of 10 s) the PF with 1000 particles and the RBPF with 300 had ANEES ≈ 10³ at the
+former 0.1 (a plain resample with a small jitter leaves ω, nearly a static parameter
+there, to a few distinct values) and 6.4 and 6.0 (inside the 95% bounds) at 0.5.
 """
 
 from __future__ import annotations
@@ -291,7 +297,7 @@ class ParticleFilter(WeightedParticles):
 
     def __init__(self, params: VehicleParams, noise: NoiseModel, tau: npt.ArrayLike,
                  n_particles: int = 2000, dt: float = 0.01,
-                 ess_resample: float = 0.5, ess_rescue: float = 0.1, jitter: float = 0.1,
+                 ess_resample: float = 0.5, ess_rescue: float = 0.5, jitter: float = 0.1,
                  seed: int | None = 0, name: str = "pf") -> None:
         super().__init__(params, noise, tau, n_particles, dt, ess_resample, ess_rescue,
                          jitter, seed, name)

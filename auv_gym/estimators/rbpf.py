@@ -190,7 +190,7 @@ class RaoBlackwellizedPF(WeightedParticles):
 
     def __init__(self, params: VehicleParams, noise: NoiseModel, tau: npt.ArrayLike,
                  n_particles: int = 1000, dt: float = 0.01, ess_resample: float = 0.5,
-                 ess_rescue: float = 0.1, jitter: float = 0.1, seed: int | None = 0,
+                 ess_rescue: float = 0.5, jitter: float = 0.1, seed: int | None = 0,
                  name: str = "rbpf") -> None:
         super().__init__(params, noise, tau, n_particles, dt, ess_resample, ess_rescue,
                          jitter, seed, name)
