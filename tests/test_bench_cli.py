@@ -280,6 +280,7 @@ def test_scenarios_have_one_spelling():
 
 @pytest.mark.parametrize("argv, option", [
     (["--scenario", "calm"], "--scenario"),
+    (["--scenario", "thrust"], "renamed 'force-proportional'"),
     (["--scenario", "paper-low,"], "--scenario"),
     (["--estimators", "kalman"], "--estimators"),
     (["--runs", "1"], "--runs"),
