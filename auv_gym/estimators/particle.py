@@ -30,9 +30,9 @@ The default ``ess_rescue = 0.5`` (= ``ess_resample``: every reading that would n
 resample takes the rescue step) is measured: in ``tumble`` (no gyro, ω prior σ 0.3 rad/s,
 10 runs of 10 s) the PF with 1000 particles and the RBPF with 300 had ANEES ≈ 10³ at the
 former 0.1 (a plain resample with a small jitter leaves ω, nearly a static parameter
-there, to a few distinct values) and 6.4 and 6.0 (inside the 95% bounds) at 0.5. It has
-a cost, measured too (README): in ``dvl-outliers`` at N = 100 both are then above the
-bounds (ANEES 8.0 and 7.2), where the RBPF at 0.1 (before its DVL rescue) had 6.1.
+there, to a few distinct values) and 6.4 and 6.0 (inside the 95% bounds) at 0.5. In
+``dvl-outliers`` (50 runs, RBPF 300) 0.1 and 0.5 are both consistent (ANEES 6.31, 6.10);
+at N = 100 one run of that scenario fails for both particle filters (README).
 """
 
 from __future__ import annotations
