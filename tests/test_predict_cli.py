@@ -118,6 +118,18 @@ def test_predict_help(capsys: pytest.CaptureFixture[str]) -> None:
         assert opt in out
 
 
+@pytest.mark.parametrize("argv", [[], *([c.replace("_", "-")] for c in cli.COMMANDS),
+                                  ["bench", "estimators"]])
+def test_every_help_text_reads_as_written(capsys: pytest.CaptureFixture[str],
+                                          argv: list[str]) -> None:
+    # argparse %-formats argument help but not descriptions: a "%%" left in either shows.
+    with pytest.raises(SystemExit) as exc:
+        cli.main([*argv, "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: auv-gym") and "%%" not in out and "%(" not in out
+
+
 def test_derive_prints_the_corrected_equations(capsys: pytest.CaptureFixture[str]) -> None:
     rc, out, _ = _run(capsys, "derive")
     assert rc == 0

@@ -16,7 +16,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Relative error of the Gaussian closure's (eq. 5) variances and mean "
                     "against the exact moments of the Fokker-Planck equation (SPEC §8) for "
                     "the paper's vehicle and x0 (tau = 0), over horizon x noise scale "
-                    "(scale x eq. 10), with the lines where it passes 1%% and 10%%. Writes "
+                    "(scale x eq. 10), with the lines where it passes 1% and 10%. Writes "
                     "closure_map.png, closure_map.md and closure_map.json into --out "
                     "(staged: the folder is switched in whole on success). One exact solve "
                     "per noise scale; minutes.",

@@ -53,7 +53,7 @@ def add_parser(subparsers: Any) -> None:
                     "'auv-gym train' into DIR/<task>/<algo>-<seed>, score each last model "
                     "against the best classical controller on the same evaluation "
                     "episodes, and write DIR/summary.json (IQM, median, mean, optimality "
-                    "gap with 95%% stratified-bootstrap intervals, performance profile). "
+                    "gap with 95% stratified-bootstrap intervals, performance profile). "
                     "Run it again to resume: finished trials are kept.",
     )
     p.add_argument("--algos", default="sac", metavar="sac,ppo",
