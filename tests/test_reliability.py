@@ -360,6 +360,26 @@ def test_predict_imports_nothing_heavy_and_gym_make_still_works() -> None:
     assert res.stdout.strip().endswith("AUVStabilizeEnv")
 
 
+HELP_ONLY = """
+import contextlib, io, sys
+from auv_gym import cli
+with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):
+    cli.main(["--help"])
+heavy = sorted(m for m in sys.modules if m.split(".")[0] in {"gymnasium", "numba", "rerun",
+               "matplotlib", "torch", "sympy", "ray", "osqp"} or m == "scipy.linalg")
+print(heavy)
+"""
+
+
+def test_help_imports_nothing_heavy() -> None:
+    # `auv-gym --help` lists the controllers, so it imports auv_gym.control: that module
+    # (and control.mpc) import scipy.linalg where they use it, not at import (issue 16).
+    res = subprocess.run([sys.executable, "-c", HELP_ONLY], capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"
+
+
 def test_feasible_but_absurd_requests_are_refused(capsys: pytest.CaptureFixture[str],
                                                   tmp_path: Path) -> None:
     """A million recorded sample paths fit in memory but not in a recording one can open;
