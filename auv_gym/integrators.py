@@ -492,33 +492,55 @@ def _run_numpy(pb: _Problem, record: bool, progress: bool) -> tuple[Array, Array
     bar = _progress_bar(progress, pb.n_paths, f"simulate ({pb.scheme}, numpy)")
     try:
         for ci, p0 in enumerate(range(0, pb.n_paths, NUMPY_CHUNK)):
-            p1 = min(p0 + NUMPY_CHUNK, pb.n_paths)
-            nb = p1 - p0
-            rng = np.random.Generator(
-                np.random.PCG64(np.random.SeedSequence(pb.entropy, spawn_key=(ci,))))
-            x = np.array(np.broadcast_to(pb.x0 if pb.x0.shape[0] == 1 else pb.x0[p0:p1],
-                                         (nb, STATE_DIM)))
-            ntot = na + nb
-            with np.errstate(over="ignore", invalid="ignore"):
-                for k in range(T):
-                    x = _advance_numpy(x, pb.tau, pb.g, int(pb.nsteps[k]), pb.dt,
-                                       float(pb.hlast[k]), pb.params, rng, pb.scheme)
-                    if record:
-                        out[k, p0:p1] = x
-                    d = x - x[0]
-                    s1 = d.sum(axis=0)
-                    mb = x[0] + s1 / nb
-                    m2b = d.T @ d - np.outer(s1, s1) / nb
-                    delta = mb - mean[k]
-                    mean[k] = mean[k] + delta * nb / ntot
-                    m2[k] = m2[k] + m2b + np.outer(delta, delta) * (na * nb / ntot)
-            na = ntot
+            mb, m2b, xs = numpy_chunk(pb, ci, record)
+            nb = xs.shape[1] if record else min(NUMPY_CHUNK, pb.n_paths - p0)
+            if record:
+                out[:, p0:p0 + nb] = xs
+            na = merge_chunk(na, mean, m2, nb, mb, m2b)
             if bar is not None:
                 bar.update(nb)
     finally:
         if bar is not None:
             bar.close()
     return mean, m2, out
+
+
+def numpy_chunk(pb: _Problem, ci: int, record: bool) -> tuple[Array, Array, Array]:
+    """Chunk ``ci`` of the numpy backend, from (seed, ci) alone: its mean (T, 6), centred
+    second moment (T, 6, 6) and, if ``record``, its states (T, n_c, 6). The local run and
+    the distributed one (:mod:`auv_gym.mc_distributed`) both compute chunks here."""
+    T = pb.times.size
+    p0 = ci * NUMPY_CHUNK
+    p1 = min(p0 + NUMPY_CHUNK, pb.n_paths)
+    nb = p1 - p0
+    rng = np.random.Generator(
+        np.random.PCG64(np.random.SeedSequence(pb.entropy, spawn_key=(ci,))))
+    x = np.array(np.broadcast_to(pb.x0 if pb.x0.shape[0] == 1 else pb.x0[p0:p1],
+                                 (nb, STATE_DIM)))
+    mb = np.zeros((T, STATE_DIM))
+    m2b = np.zeros((T, STATE_DIM, STATE_DIM))
+    out = np.zeros((T, nb, STATE_DIM) if record else (0, 0, STATE_DIM))
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(T):
+            x = _advance_numpy(x, pb.tau, pb.g, int(pb.nsteps[k]), pb.dt,
+                               float(pb.hlast[k]), pb.params, rng, pb.scheme)
+            if record:
+                out[k] = x
+            d = x - x[0]
+            s1 = d.sum(axis=0)
+            mb[k] = x[0] + s1 / nb
+            m2b[k] = d.T @ d - np.outer(s1, s1) / nb
+    return mb, m2b, out
+
+
+def merge_chunk(na: int, mean: Array, m2: Array, nb: int, mb: Array, m2b: Array) -> int:
+    """Merge one chunk (nb, mb, m2b) into the running (na, mean, m2), in place, in chunk
+    order (Chan, Golub & LeVeque 1979's pairwise update); returns na + nb."""
+    ntot = na + nb
+    delta = mb - mean
+    mean[...] = mean + delta * nb / ntot
+    m2[...] = m2 + m2b + delta[:, :, None] * delta[:, None, :] * (na * nb / ntot)
+    return ntot
 
 
 def _advance_numpy(x: Array, tau: Array, g: Array, n: int, dt: float, hlast: float,

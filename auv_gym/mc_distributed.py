@@ -34,9 +34,10 @@ from auv_gym.dynamics import STATE_DIM, Array
 from auv_gym.integrators import (
     NUMBA_CHUNK,
     NUMPY_CHUNK,
-    _advance_numpy,
     _Problem,
     _progress_bar,
+    merge_chunk,
+    numpy_chunk,
     stream_states,
 )
 
@@ -77,33 +78,6 @@ def _numba_chunk(pb: _Problem, ci: int, record: bool, count: Any, mean: Array, m
     return out
 
 
-def _numpy_chunk(pb: _Problem, ci: int, record: bool) -> tuple[Array, Array, Array]:
-    """Chunk ``ci`` of the numpy backend: its mean (T, 6), centred second moment
-    (T, 6, 6) and recorded states, with the operations of the local run."""
-    T = pb.times.size
-    p0 = ci * NUMPY_CHUNK
-    p1 = min(p0 + NUMPY_CHUNK, pb.n_paths)
-    nb = p1 - p0
-    rng = np.random.Generator(
-        np.random.PCG64(np.random.SeedSequence(pb.entropy, spawn_key=(ci,))))
-    x = np.array(np.broadcast_to(pb.x0 if pb.x0.shape[0] == 1 else pb.x0[p0:p1],
-                                 (nb, STATE_DIM)))
-    mb = np.zeros((T, STATE_DIM))
-    m2b = np.zeros((T, STATE_DIM, STATE_DIM))
-    out = np.zeros((T, nb, STATE_DIM) if record else (0, 0, STATE_DIM))
-    with np.errstate(over="ignore", invalid="ignore"):
-        for k in range(T):
-            x = _advance_numpy(x, pb.tau, pb.g, int(pb.nsteps[k]), pb.dt,
-                               float(pb.hlast[k]), pb.params, rng, pb.scheme)
-            if record:
-                out[k] = x
-            d = x - x[0]
-            s1 = d.sum(axis=0)
-            mb[k] = x[0] + s1 / nb
-            m2b[k] = d.T @ d - np.outer(s1, s1) / nb
-    return mb, m2b, out
-
-
 def unit_stats(shared: tuple[_Problem, bool], unit: tuple[int, int]) -> list[Any]:
     """Per-chunk statistics of chunks ``unit[0] .. unit[1] - 1``: a list of
     (n_c, mean (T, 6), m2 (T, 6, 6), states) — a pure function of (problem, chunk
@@ -124,7 +98,7 @@ def unit_stats(shared: tuple[_Problem, bool], unit: tuple[int, int]) -> list[Any
             out = _numba_chunk(pb, ci, record, count, mean, m2)
             res.append((int(count[0]), mean, m2, out))
         else:
-            mb, m2b, out = _numpy_chunk(pb, ci, record)
+            mb, m2b, out = numpy_chunk(pb, ci, record)
             res.append((_chunk_paths(pb, ci), mb, m2b, out))
     return res
 
@@ -136,16 +110,6 @@ def _chunk_size(pb: _Problem) -> int:
 def _chunk_paths(pb: _Problem, ci: int) -> int:
     size = _chunk_size(pb)
     return min(size, pb.n_paths - ci * size)
-
-
-def merge_chunk(na: int, mean: Array, m2: Array, nb: int, mb: Array, m2b: Array) -> int:
-    """Merge one chunk (nb, mb, m2b) into the running (na, mean, m2), in place, with the
-    local run's update and operations (Chan, Golub & LeVeque 1979); returns na + nb."""
-    ntot = na + nb
-    delta = mb - mean
-    mean[...] = mean + delta * nb / ntot
-    m2[...] = m2 + m2b + delta[:, :, None] * delta[:, None, :] * (na * nb / ntot)
-    return ntot
 
 
 def plan_units(n_chunks: int, steps: int, workers: int) -> list[tuple[int, int]]:
