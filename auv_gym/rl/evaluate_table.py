@@ -89,6 +89,15 @@ def committed(obj: Any) -> Any:
     return obj
 
 
+def write_json_and_markdown(folder: Path, stem: str, table: dict[str, Any], md: str,
+                            command: str | None) -> None:
+    """Write ``<stem>.json`` (:func:`committed` floats) and ``<stem>.md`` (headed by the
+    command that made it, if any) into ``folder``, each atomically."""
+    atomic_write(folder / f"{stem}.json",
+                 json.dumps(committed(table), indent=1, allow_nan=False) + "\n")
+    atomic_write(folder / f"{stem}.md", (f"Command: `{command}`\n\n" if command else "") + md)
+
+
 def portable(spec: str | os.PathLike[str]) -> str:
     """A policy spec as table.json records it: a path inside the repository (or the
     installed package's folder) relative to it, so the file does not depend on where the
@@ -364,12 +373,7 @@ def run_table(out: str | os.PathLike[str], policies: Mapping[str, str] | None = 
     table["command"] = command
     table["versions"] = package_versions()
     table["wall_time_s"] = round(time.perf_counter() - t0, 1)
-    atomic_write(o / "table.json", json.dumps(committed(table), indent=1, allow_nan=False)
-                 + "\n")
-    md = markdown(table)
-    if command:
-        md = f"Command: `{command}`\n\n" + md
-    atomic_write(o / "table.md", md)
+    write_json_and_markdown(o, "table", table, markdown(table), command)
     plot(table, o / "table.png")
     first = next(iter((scenarios or SCENARIOS).values()))
     write_episodes(o / "episodes.rrd", policies, first,

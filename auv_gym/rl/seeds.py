@@ -25,7 +25,6 @@ method and scenario, and the performance profiles).
 from __future__ import annotations
 
 import io
-import json
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -36,7 +35,12 @@ import numpy as np
 from auv_gym.dynamics import PAPER_VEHICLE
 from auv_gym.evaluation import ENV_ID, env_kwargs_for_noise, load_policy
 from auv_gym.outputs import atomic_write
-from auv_gym.rl.evaluate_table import SCENARIOS, committed, paired_difference, portable
+from auv_gym.rl.evaluate_table import (
+    SCENARIOS,
+    paired_difference,
+    portable,
+    write_json_and_markdown,
+)
 
 #: The vehicle none of the agents was trained on: mass +30 %, Ix -25 %, Iy +25 %, Iz +30 %
 #: (outside the ±20 % box of :mod:`auv_gym.envs.randomize`; a rigid body: each inertia
@@ -249,11 +253,6 @@ def run_seeds_table(out: str | os.PathLike[str], methods: Mapping[str, Sequence[
                                 progress=progress)
     table["command"] = command
     table["versions"] = package_versions()
-    atomic_write(o / "seeds.json", json.dumps(committed(table), indent=1, allow_nan=False)
-                 + "\n")
-    md = markdown(table)
-    if command:
-        md = f"Command: `{command}`\n\n" + md
-    atomic_write(o / "seeds.md", md)
+    write_json_and_markdown(o, "seeds", table, markdown(table), command)
     plot(table, o / "seeds.png")
     return table
