@@ -16,7 +16,7 @@ import pytest
 
 from auv_gym import fokker_planck as fp
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0, VehicleParams
-from auv_gym.fokker_planck_basis import HermiteBasis
+from auv_gym.fokker_planck.basis import HermiteBasis
 from auv_gym.integrators import simulate
 from auv_gym.moments import predict as closure
 from auv_gym.noise import PAPER_HIGH, AdditiveNoise, ForceProportionalNoise
