@@ -10,7 +10,7 @@ the 3-D angular-velocity space, because the linear-velocity drift is affine in v
 
 for ``f = ∫ p dv``, ``μ = ∫ v p dv``, ``S = ∫ v vᵀ p dv``; the 6-D mean and 6×6
 covariance follow by quadrature (``E[ω] = ∫ ω f``, ``E[v] = ∫ μ``, ``E[v vᵀ] = ∫ S``,
-``E[v ωᵀ] = ∫ μ ωᵀ``). This module solves them; :func:`predict` returns a
+``E[v ωᵀ] = ∫ μ ωᵀ``). This package solves them; :func:`predict` returns a
 :class:`FokkerPlanckSolution`, a :class:`~auv_gym.moments.MomentSolution` (times, mean,
 full cov) with the ω-density, ``E[v|ω]`` on the grid, and an error estimate.
 

@@ -110,7 +110,7 @@ def predict(
     """Exact mean and covariance of the SDE (eq. 3) from the Fokker–Planck equation (SPEC §8).
 
     Same arguments and result fields as :func:`auv_gym.moments.predict` (the Gaussian
-    closure), but no closure: the ten PDEs of SPEC §8 on ω-space, solved as the module
+    closure), but no closure: the ten PDEs of SPEC §8 on ω-space, solved as the package
     docstring explains.
 
     Args:
