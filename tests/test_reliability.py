@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _proc import sigint_as_in_a_terminal
 
 from auv_gym import cli, integrators
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0, drift
@@ -106,23 +107,13 @@ def test_blocks_sized_by_work_keep_the_numbers(monkeypatch: pytest.MonkeyPatch) 
 
 
 # --- interrupting a long run --------------------------------------------------------------
-def _sigint_as_in_a_terminal() -> None:
-    """In the child before exec: SIGINT delivered and handled by default, as for a command
-    typed at a terminal. A test runner started in the background (``make test &`` in a
-    shell without job control) has SIGINT ignored, and a thread of a library may have it
-    blocked; both are inherited across exec, and Python keeps an inherited SIG_IGN, so
-    the child would never see the Ctrl-C this test sends."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-
-
 def test_sigint_stops_a_long_simulate_with_exit_130_and_no_output(tmp_path: Path) -> None:
     out = tmp_path / "out" / "run.rrd"
     proc = subprocess.Popen(
         [str(EXE), "simulate", "--paths", str(10**8), "--times", "0,50", "--progress",
          "--json", "--rerun", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path,
-        preexec_fn=_sigint_as_in_a_terminal)
+        preexec_fn=sigint_as_in_a_terminal)
     try:
         assert proc.stderr is not None
         seen = b""

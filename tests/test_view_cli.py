@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _proc import sigint_as_in_a_terminal
 
 from auv_gym import cli
 from auv_gym import rerun_log as rl
@@ -178,7 +179,8 @@ def test_web_server_really_listens_on_localhost_only(recording, tmp_path, stop):
     env = {**os.environ, "PYTHONPATH": os.getcwd()}
     proc = subprocess.Popen([sys.executable, "-m", "auv_gym.cli", "view", "--web", "--port",
                              str(port), "--grpc-port", str(grpc), str(recording)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
+                            preexec_fn=sigint_as_in_a_terminal)
     try:
         deadline = time.monotonic() + 60
         listening: dict[int, str] = {}
