@@ -167,6 +167,7 @@ class RayExecutor:
              window: int) -> Iterator[Any]:
         ray = self.start()
         task = self._task(ray)
+        _by_value_if_not_importable(ray, fn)
         if self.max_workers is not None:
             window = min(window, self.max_workers)
         ref = ray.put(shared)
@@ -184,6 +185,21 @@ class RayExecutor:
             for r in pending:  # Ctrl-C or an error: stop what is still queued
                 with contextlib.suppress(Exception):  # best effort on the way out
                     ray.cancel(r, force=True)
+
+
+def _by_value_if_not_importable(ray: Any, fn: Callable[..., Any]) -> None:
+    """Ship ``fn``'s module by value when workers could not import it by name: a script
+    loaded from its path (e.g. ``scripts/suite_table.py`` imported by a test or another
+    script) is on no ``sys.path`` entry. ``__main__`` is shipped by value by Ray already."""
+    import importlib.machinery
+    import sys
+
+    name = getattr(fn, "__module__", None) or "__main__"
+    mod = sys.modules.get(name)
+    if name == "__main__" or mod is None or name.partition(".")[0] == "auv_gym":
+        return  # (auv_gym itself: installed, or shipped with runtime_env)
+    if importlib.machinery.PathFinder.find_spec(name.partition(".")[0], sys.path) is None:
+        ray.cloudpickle.register_pickle_by_value(mod)
 
 
 def _ray_call(fn: Callable[[Any, Any], Any], shared: Any, item: Any, threads: int) -> Any:

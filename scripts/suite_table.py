@@ -30,11 +30,14 @@ Writes, into ``--out`` (default ``results/suite``, staged and switched in whole)
 Rerun recording per task: one episode of LQR with the wrench, of the torpedo law and,
 with the ``mpc`` extra, of the MPC on the torpedo). ``--merge`` joins the cells of
 separate runs (e.g. the slow MPC cells run in a second process) into one table.
+``--ray [ADDRESS]`` runs the cells as Ray tasks (:mod:`auv_gym.executors`; every cell is
+seeded on its own, so the rows are the local run's).
 
 Usage:
     .venv/bin/python scripts/suite_table.py [--episodes 100] [--seed 0] [--out DIR]
         [--lqg-episodes 100] [--lqg-actuations wrench[,thrusters]] [--no-recordings]
         [--tasks ID,..] [--controllers NAME,..] [--actuations NAME,..] [--obs all|state|sensors]
+        [--ray [ADDRESS]]
     .venv/bin/python scripts/suite_table.py --merge A/suite.json B/suite.json [--out DIR]
 """
 
@@ -179,6 +182,32 @@ def cells(lqg_episodes: int, lqg_actuations: tuple[str, ...] = ("wrench",),
                 out += [(env_id, act, c, "sensors") for c in SENSOR_CONTROLLERS
                         if controllers is None or c in controllers]
     return out
+
+
+def run_cell(settings: tuple[int, int, int], cell: tuple[str, str, str, str]
+             ) -> dict[str, Any]:
+    """One cell's row: a pure function of (episodes, lqg_episodes, seed) and the cell, so
+    cells can run on any executor (module-level: executors pickle it)."""
+    episodes, lqg_episodes, seed = settings
+    env_id, act, ctl, obs = cell
+    row: dict[str, Any] = {"task": env_id, "actuation": act, "controller": ctl, "obs": obs}
+    try:
+        if obs == "state":
+            row.update(run_vector(env_id, act, ctl, episodes, seed))
+        else:
+            row.update(run_single(env_id, act, ctl, lqg_episodes, seed, obs))
+    except ValueError as e:
+        row["error"] = str(e)
+    return row
+
+
+def run_cells(cell_list: list[tuple[str, str, str, str]], episodes: int, lqg_episodes: int,
+              seed: int, executor: object = "local") -> Any:
+    """The rows of ``cell_list``, in its order, each cell a task of ``executor``
+    (:mod:`auv_gym.executors`: local, a concurrent.futures pool, Ray): the same rows."""
+    from auv_gym.executors import ordered_map
+
+    return ordered_map(executor, run_cell, cell_list, (episodes, lqg_episodes, seed))
 
 
 def short_reason(msg: str) -> str:
@@ -363,6 +392,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="run nothing: merge the cells of earlier runs' suite.json files "
                          "(same seeds, disjoint cells; e.g. the MPC cells run apart) into "
                          "one table, with the paired comparisons recomputed")
+    from auv_gym.executors import add_ray_option
+
+    add_ray_option(ap, "the cells")
     args = ap.parse_args(argv)
     if args.merge:
         return merge(args.merge, Path(args.out), not args.no_recordings, args.seed)
@@ -389,19 +421,22 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --lqg-actuations: LQG serves wrench and thrusters, got {bad}",
               file=sys.stderr)
         return 2
-    for env_id, act, ctl, obs in cells(args.lqg_episodes, lqg_acts, tasks, controllers,
-                                       actuations, args.obs):
-        row: dict[str, Any] = {"task": env_id, "actuation": act, "controller": ctl,
-                               "obs": obs}
+    from auv_gym.executors import ExecutorError, ray_executor_from_option
+
+    try:
+        executor = ray_executor_from_option(args.ray)
         try:
-            if obs == "state":
-                row.update(run_vector(env_id, act, ctl, args.episodes, args.seed))
-            else:
-                row.update(run_single(env_id, act, ctl, args.lqg_episodes, args.seed, obs))
-        except ValueError as e:
-            row["error"] = str(e)
-        rows.append(row)
-        print(json.dumps({k: v for k, v in row.items() if k != "returns"}), flush=True)
+            for row in run_cells(cells(args.lqg_episodes, lqg_acts, tasks, controllers,
+                                       actuations, args.obs), args.episodes,
+                                 args.lqg_episodes, args.seed, executor):
+                rows.append(row)
+                print(json.dumps({k: v for k, v in row.items() if k != "returns"}),
+                      flush=True)
+        finally:
+            executor.close()
+    except ExecutorError as e:  # Ray missing, or an address that cannot be reached
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     from auv_gym.evaluation import predicted_lqr_return
 
     paired_comparisons(rows)

@@ -104,19 +104,95 @@ def _without_wall_times(d: dict) -> dict:
             for k, v in d.items() if "wall" not in k}
 
 
-def test_benchmark_rows_on_a_pool_are_the_local_rows() -> None:
-    """Each estimator's row (stochastic EnKF included) on a worker thread: every number
-    but the measured step times is the local run's."""
+class CountingPool(cf.ThreadPoolExecutor):
+    """A thread pool that counts the tasks handed to it."""
+
+    def __init__(self, n: int) -> None:
+        super().__init__(n)
+        self.submitted = 0
+
+    def submit(self, fn, /, *args, **kwargs):  # type: ignore[no-untyped-def,override]
+        self.submitted += 1
+        return super().submit(fn, *args, **kwargs)
+
+
+def test_benchmark_rows_on_a_pool_are_the_local_rows_one_task_per_run() -> None:
+    """Each truth run of each estimator's row (stochastic EnKF included, seeded by its run
+    index) is a task of its own, the open-loop predictor one task: every number but the
+    measured step times is the local run's."""
     from auv_gym.estimators.bench import benchmark
     from auv_gym.estimators.report import bench_scenario
 
     sc = bench_scenario("paper-high").replace(t_end=0.6)
-    kw = {"estimators": ["ekf1", "enkf", "predictor"], "n_runs": 2, "seed": 4}
+    kw = {"estimators": ["ekf1", "enkf", "predictor"], "n_runs": 3, "seed": 4}
     ref = benchmark(sc, **kw).as_dict(full=True)
-    with cf.ThreadPoolExecutor(2) as pool:
+    with CountingPool(2) as pool:
         got = benchmark(sc, executor=pool, **kw).as_dict(full=True)
+    assert pool.submitted == 3 + 3 + 1
     assert list(got["estimators"]) == ["ekf1", "enkf", "predictor"]
     assert _without_wall_times(got) == _without_wall_times(ref)
+
+
+def test_a_stochastic_run_depends_on_its_seed_and_index_only() -> None:
+    """The EnKF on truth run i of a 3-run benchmark is the EnKF with the run seed of i on
+    that run alone (a fresh estimator), and two runs' streams differ."""
+    from auv_gym.estimators.bench import (
+        estimator_seed,
+        make_estimator,
+        run_resolved,
+        run_seed,
+    )
+    from auv_gym.estimators.registry import resolve
+    from auv_gym.estimators.report import bench_scenario
+    from auv_gym.estimators.runner import run_estimator
+    from auv_gym.estimators.truth import simulate_truth
+
+    sc = bench_scenario("paper-high").replace(t_end=0.4)
+    truth = simulate_truth(sc, 3, seed=2)
+    row = run_resolved(resolve("enkf"), sc, truth, {"n_members": 10}, 2)
+    base = estimator_seed(2, "enkf")
+    for i in (2, 0):
+        alone = run_estimator(make_estimator("enkf", sc, n_members=10,
+                                             seed=run_seed(base, i)),
+                              truth.subset(slice(i, i + 1)))
+        np.testing.assert_array_equal(row.x[i], alone.x[0])
+        np.testing.assert_array_equal(row.P[i], alone.P[0])
+    assert run_seed(base, 0) != run_seed(base, 1)
+
+
+def _suite_table():  # type: ignore[no-untyped-def]
+    """scripts/suite_table.py, imported from its path (it is a script, not a module)."""
+    import importlib.util
+    import pathlib
+    import sys
+
+    path = pathlib.Path(__file__).parents[1] / "scripts" / "suite_table.py"
+    if "suite_table" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("suite_table", path)
+        mod = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+        sys.modules["suite_table"] = mod
+        spec.loader.exec_module(mod)  # type: ignore[union-attr]
+    return sys.modules["suite_table"]
+
+
+#: A few cells of the suite table: a state cell (vector env rows), a cell that cannot
+#: serve (its reason is its row) and a sensor-mode cell (LQR on the raw readings:
+#: single-env episodes).
+SUITE_CELLS = [("AUVStabilize-v0", "wrench", "lqr", "state"),
+               ("AUVStabilize-v0", "torpedo", "lqr", "state"),
+               ("AUVStabilize-v0", "wrench", "lqr", "sensors")]
+
+
+def test_suite_table_cells_on_a_pool_are_the_local_rows() -> None:
+    """Each cell a task (one worker thread: two threads each driving numba's OpenMP
+    kernels oversubscribe this 2-core machine; the order of results is tested above)."""
+    st = _suite_table()
+    ref = list(st.run_cells(SUITE_CELLS, 3, 2, 5))
+    with CountingPool(1) as pool:
+        got = list(st.run_cells(SUITE_CELLS, 3, 2, 5, executor=pool))
+    assert pool.submitted == len(SUITE_CELLS)
+    assert "error" in ref[1] and "returns" in ref[0] and "returns" in ref[2]
+    assert got == ref
 
 
 @pytest.mark.parametrize(("policy", "obs", "noise"), [("lqr", "state", "paper-high"),
@@ -219,3 +295,18 @@ def test_ctrl_c_in_a_sweep_leaves_no_half_written_trial_and_it_resumes(tmp_path)
     assert again["trials"] == {"total": 2, "run": 1, "reused": 1}
     assert (task / "ppo-1" / "metadata.json").is_file()
     assert len(again["scores"]["ppo"]["AUVStabilize-v0"]) == 2
+
+
+def test_rl_evaluation_table_cells_on_a_pool_are_the_local_cells() -> None:
+    """compute_table's (scenario, policy) cells, each a task: the same table but the
+    measured wall times."""
+    from auv_gym.rl.evaluate_table import compute_table
+
+    args = ({"zero": "zero", "lqr": "lqr"}, {"rough-sea": "rough-sea"}, 2, 3, False)
+    ref = compute_table(*args)
+    with CountingPool(1) as pool:
+        got = compute_table(*args, executor=pool)
+    assert pool.submitted == 2
+    assert got["scenarios"]["rough-sea"]["best_classical"] == "lqr"
+    assert "vs_best_classical" in got["scenarios"]["rough-sea"]["policies"]["zero"]
+    assert _without_wall_times(got) == _without_wall_times(ref)

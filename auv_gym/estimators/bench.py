@@ -68,13 +68,86 @@ def estimator_seed(seed: int | None, name: str) -> int | None:
     return None if seed is None else int_seed(seed_stream(seed, f"estimator:{name}"))
 
 
-def run_resolved(res: Resolved, sc: Scenario, truth: TruthSet, options: dict[str, Any],
-                 seed: int | None, sensors: SensorSuite | None = None,
-                 on_run: Callable[[], object] | None = None) -> EstimatorRuns:
-    """Build one resolved estimator and run it on every truth run (open-loop ones once)."""
+def run_seed(seed: int | None, run: int) -> int | None:
+    """The seed of a stochastic estimator on truth run ``run``, from the estimator's seed:
+    its own stream per run (:func:`~auv_gym.estimators.truth.seed_stream`), so a run's
+    numbers depend on (seed, run index) only and runs can be computed apart."""
+    return None if seed is None else int_seed(seed_stream(seed, f"run:{run}"))
+
+
+def _per_run(res: Resolved) -> bool:
+    """A row whose runs are independent tasks: a registered estimator (built fresh by its
+    factory; a stochastic one seeded per run by :func:`run_seed`). An estimator *instance*
+    or an unregistered plug-in keeps its state across runs: its row is one task."""
+    return not res.spec.open_loop and any(res.spec is s for s in ESTIMATORS.values())
+
+
+def _finish_row(res: Resolved, runs: EstimatorRuns, sc: Scenario) -> EstimatorRuns:
+    if res.spec.smoother is not None:
+        runs = res.spec.smoother(runs, sc)
+    if runs.name != res.name:
+        runs = dataclasses.replace(runs, name=res.name)
+    return runs
+
+
+def _options(res: Resolved, options: dict[str, Any], seed: int | None) -> dict[str, Any]:
     opts = dict(options)
     if res.spec.stochastic and "seed" not in opts:
         opts["seed"] = estimator_seed(seed, res.name)
+    return opts
+
+
+def run_one(res: Resolved, sc: Scenario, truth_run: TruthSet, opts: dict[str, Any],
+            run: int, sensors: SensorSuite | None = None, est: Estimator | None = None
+            ) -> EstimatorRuns:
+    """A per-run row (:func:`_per_run`) on one truth run (``truth_run``: the one-run
+    subset of run index ``run``): a pure function of its arguments (a stochastic
+    estimator is built with :func:`run_seed` of its seed; another one is built, or ``est``
+    reused: reset per run, it keeps nothing across runs)."""
+    if res.spec.stochastic:
+        est = res.spec.factory(sc, **{**opts, "seed": run_seed(opts.get("seed"), run)})
+    elif est is None:
+        est = res.spec.factory(sc, **opts)
+    return _finish_row(res, run_estimator(est, truth_run, sensors=sensors), sc)
+
+
+def concat_runs(pieces: Sequence[EstimatorRuns]) -> EstimatorRuns:
+    """The runs of several :class:`EstimatorRuns` of one estimator, in the given order (the
+    arrays :func:`~auv_gym.estimators.runner.run_estimator` would have stacked)."""
+    first = pieces[0]
+    if len(pieces) == 1:
+        return first
+
+    def cat(get: Callable[[EstimatorRuns], Any]) -> Any:
+        return np.concatenate([get(p) for p in pieces])
+
+    return dataclasses.replace(
+        first, x=cat(lambda p: p.x), P=cat(lambda p: p.P),
+        nis={k: cat(lambda p, k=k: p.nis[k]) for k in first.nis},
+        log_likelihood={k: cat(lambda p, k=k: p.log_likelihood[k])
+                        for k in first.log_likelihood},
+        predict_wall=cat(lambda p: p.predict_wall), update_wall=cat(lambda p: p.update_wall),
+        repairs=cat(lambda p: p.repairs), failures=cat(lambda p: p.failures))
+
+
+def run_resolved(res: Resolved, sc: Scenario, truth: TruthSet, options: dict[str, Any],
+                 seed: int | None, sensors: SensorSuite | None = None,
+                 on_run: Callable[[], object] | None = None) -> EstimatorRuns:
+    """Build one resolved estimator and run it on every truth run (open-loop ones once).
+
+    A registered estimator's runs are independent (:func:`run_one`, :func:`concat_runs`:
+    a stochastic one gets a stream per run, :func:`run_seed`), which is what lets
+    :func:`run_rows` send each run to a worker with the same numbers."""
+    opts = _options(res, options, seed)
+    if _per_run(res):
+        est = None if res.spec.stochastic else res.spec.factory(sc, **opts)
+        pieces = []
+        for i in range(truth.n_runs):
+            pieces.append(run_one(res, sc, truth.subset(slice(i, i + 1)), opts, i, sensors,
+                                  est))
+            if on_run is not None:
+                on_run()
+        return concat_runs(pieces)
     est = res.spec.factory(sc, **opts)
     if res.spec.open_loop:
         runs = run_open_loop(est, truth, sensors=sensors)
@@ -82,11 +155,7 @@ def run_resolved(res: Resolved, sc: Scenario, truth: TruthSet, options: dict[str
             on_run()
     else:
         runs = run_estimator(est, truth, sensors=sensors, on_run=on_run)
-    if res.spec.smoother is not None:
-        runs = res.spec.smoother(runs, sc)
-    if runs.name != res.name:
-        runs = dataclasses.replace(runs, name=res.name)
-    return runs
+    return _finish_row(res, runs, sc)
 
 
 def run_rows(resolved: Sequence[Resolved], sc: Scenario, truth: TruthSet,
@@ -95,9 +164,11 @@ def run_rows(resolved: Sequence[Resolved], sc: Scenario, truth: TruthSet,
              on_run: Callable[[], object] | None = None, executor: object = "local",
              ) -> Iterator[EstimatorRuns]:
     """:func:`run_resolved` for each estimator (a row of the table), in order, on
-    ``executor`` (:mod:`auv_gym.executors`): one task per row, each a pure function of
-    (scenario, truth, options, seed), so every number but the measured step times is
-    bitwise the local run's. Off this process, ``on_run`` is called after each row."""
+    ``executor`` (:mod:`auv_gym.executors`): one task per truth run of a registered
+    estimator (an open-loop one, an instance or a plug-in: one task per row), each a pure
+    function of (scenario, truth run, options, seed), so two workers balance, a killed
+    worker costs one run, and every number but the measured step times is bitwise the
+    local run's. Off this process, ``on_run`` is called as each run's task returns."""
     from auv_gym import executors
 
     if executors.resolve(executor) is executors.LOCAL:
@@ -105,21 +176,42 @@ def run_rows(resolved: Sequence[Resolved], sc: Scenario, truth: TruthSet,
             yield run_resolved(res, sc, truth, dict(options.get(res.name, {})), seed,
                                sensors=sensors, on_run=on_run)
         return
-    rows = [(res, dict(options.get(res.name, {}))) for res in resolved]
-    for (res, _), runs in zip(rows, executors.ordered_map(
-            executor, _row, rows, shared=(sc, truth, seed, sensors)), strict=True):
+    # tasks: (row, run) for a per-run row, (row, None) for a whole row
+    rows = [(res, _options(res, options.get(res.name, {}), seed)) for res in resolved]
+    tasks = [(r, i) for r, (res, _) in enumerate(rows)
+             for i in (range(truth.n_runs) if _per_run(res) else [None])]
+    items = [(rows[r][0], rows[r][1], i) for r, i in tasks]
+    done: list[list[EstimatorRuns]] = [[] for _ in rows]
+    ntasks = [sum(1 for t in tasks if t[0] == r) for r in range(len(rows))]
+    nxt = 0
+    for (r, i), runs in zip(tasks, executors.ordered_map(
+            executor, _task, items, shared=(sc, truth, sensors)), strict=True):
+        done[r].append(runs)
         if on_run is not None:
-            for _ in range(1 if res.spec.open_loop else truth.n_runs):
+            for _ in range(truth.n_runs if i is None and not rows[r][0].spec.open_loop
+                           else 1):
                 on_run()
-        yield runs
+        while nxt < len(rows) and len(done[nxt]) == ntasks[nxt]:
+            yield concat_runs(done[nxt])
+            done[nxt] = []
+            nxt += 1
 
 
-def _row(shared: tuple[Any, ...], row: tuple[Resolved, dict[str, Any]]) -> EstimatorRuns:
+def _task(shared: tuple[Any, ...], item: tuple[Resolved, dict[str, Any], int | None]
+          ) -> EstimatorRuns:
+    """One task of :func:`run_rows`: truth run ``item[2]`` of a per-run row, or a whole
+    row (``None``: its options already carry the estimator's seed)."""
     import pickle
 
+    res, opts, run = item
+    sc, truth, sensors = shared
+    if run is not None:  # the run alone, before copying
+        truth = truth.subset(slice(run, run + 1))
     # a private copy: Ray hands arrays over read-only, and threads share the caller's
-    sc, truth, seed, sensors = pickle.loads(pickle.dumps(shared))
-    return run_resolved(row[0], sc, truth, row[1], seed, sensors=sensors)
+    sc, truth, sensors = pickle.loads(pickle.dumps((sc, truth, sensors)))
+    if run is None:
+        return run_resolved(res, sc, truth, opts, None, sensors=sensors)
+    return run_one(res, sc, truth, opts, run, sensors)
 
 
 def reference_runs(sc: Scenario, truth: TruthSet, n_particles: int, seed: int | None,

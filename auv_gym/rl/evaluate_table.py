@@ -214,9 +214,14 @@ def write_episodes(path: str | os.PathLike[str], policies: Mapping[str, str], no
     return Path(path)
 
 
+def _cell_task(settings: tuple[int, int], item: tuple[str, str, str]) -> dict[str, Any]:
+    """One cell as an executor task (module-level: executors pickle it)."""
+    return evaluate_cell(*item, *settings)
+
+
 def compute_table(policies: Mapping[str, str], scenarios: Mapping[str, str] | None = None,
-                  episodes: int = 100, seed: int = 0, progress: bool = True
-                  ) -> dict[str, Any]:
+                  episodes: int = 100, seed: int = 0, progress: bool = True,
+                  executor: object = "local") -> dict[str, Any]:
     """Evaluate every policy on every scenario; add paired gaps to the best classical one.
 
     Args:
@@ -225,6 +230,9 @@ def compute_table(policies: Mapping[str, str], scenarios: Mapping[str, str] | No
         episodes: episodes per cell (seeds ``seed … seed + episodes - 1``).
         seed: first seed.
         progress: print one line per cell to stderr.
+        executor: where the cells run (:mod:`auv_gym.executors`: local, a
+            concurrent.futures pool, Ray); each cell is seeded on its own, so every number
+            but the wall times is the local run's. A model path must exist on the workers.
 
     Returns:
         ``{"episodes", "seed", "scenarios": {scenario: {"noise", "best_classical",
@@ -232,17 +240,22 @@ def compute_table(policies: Mapping[str, str], scenarios: Mapping[str, str] | No
     """
     import sys
 
+    from auv_gym.executors import ordered_map
+
     scen = dict(SCENARIOS if scenarios is None else scenarios)
     out: dict[str, Any] = {"env_id": ENV_ID, "episodes": episodes, "seed": seed,
                            "scenarios": {}}
+    items = [(sname, pname, spec, noise) for sname, noise in scen.items()
+             for pname, spec in policies.items()]
+    by_scenario: dict[str, dict[str, Any]] = {sname: {} for sname in scen}
+    for (sname, pname, _, _), c in zip(items, ordered_map(
+            executor, _cell_task, [i[1:] for i in items], (episodes, seed)), strict=True):
+        by_scenario[sname][pname] = c
+        if progress:
+            print(f"{sname:>11} {pname:>6}: mean return {c['mean_return']:10.3f} "
+                  f"({c['wall_time_s']:.1f} s)", file=sys.stderr, flush=True)
     for sname, noise in scen.items():
-        cells: dict[str, Any] = {}
-        for pname, spec in policies.items():
-            cells[pname] = evaluate_cell(pname, spec, noise, episodes, seed)
-            if progress:
-                c = cells[pname]
-                print(f"{sname:>11} {pname:>6}: mean return {c['mean_return']:10.3f} "
-                      f"({c['wall_time_s']:.1f} s)", file=sys.stderr, flush=True)
+        cells = by_scenario[sname]
         classical = [p for p in policies if p in CLASSICAL and p != "zero"]
         best = max(classical, key=lambda p: cells[p]["mean_return"]) if classical else None
         if best is not None:
@@ -347,7 +360,7 @@ def plot(table: Mapping[str, Any], path: str | os.PathLike[str]) -> Path:
 def run_table(out: str | os.PathLike[str], policies: Mapping[str, str] | None = None,
               scenarios: Mapping[str, str] | None = None, episodes: int = 100, seed: int = 0,
               episode_seed: int | None = None, command: str | None = None,
-              progress: bool = True) -> dict[str, Any]:
+              progress: bool = True, executor: object = "local") -> dict[str, Any]:
     """Compute the table and write table.json, table.md, table.png and episodes.rrd to out.
 
     Args:
@@ -359,6 +372,7 @@ def run_table(out: str | os.PathLike[str], policies: Mapping[str, str] | None = 
         episode_seed: seed of the recorded episodes (default ``seed``).
         command: recorded in table.json.
         progress: one line per cell on stderr.
+        executor: where the cells run (:func:`compute_table`).
     """
     from auv_gym.rl.train import package_versions
 
@@ -368,7 +382,7 @@ def run_table(out: str | os.PathLike[str], policies: Mapping[str, str] | None = 
     o = Path(out)
     o.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    table = compute_table(policies, scenarios, episodes, seed, progress)
+    table = compute_table(policies, scenarios, episodes, seed, progress, executor)
     table["policies"] = {n: portable(s) for n, s in policies.items()}
     table["command"] = command
     table["versions"] = package_versions()
