@@ -140,6 +140,16 @@ def test_benchmark_rows_on_ray_are_the_local_rows(local_ray) -> None:  # type: i
     assert _without_wall_times(got) == _without_wall_times(ref)
 
 
+def test_suite_table_cells_on_ray_are_the_local_rows(local_ray) -> None:  # type: ignore[no-untyped-def]
+    """scripts/suite_table.py's cells as Ray tasks (the script imported from its path:
+    its module is shipped to the workers by value)."""
+    from test_ray_seam import SUITE_CELLS, _suite_table
+
+    st = _suite_table()
+    ref = list(st.run_cells(SUITE_CELLS, 3, 2, 5))
+    assert list(st.run_cells(SUITE_CELLS, 3, 2, 5, executor="ray")) == ref
+
+
 def test_evaluate_ray_prints_the_local_metrics(local_ray, capsys) -> None:  # type: ignore[no-untyped-def]
     argv = ["evaluate", "--policy", "lqr", "--episodes", "3", "--seed", "2", "--json"]
     rc, local, err = _cli(capsys, *argv)
