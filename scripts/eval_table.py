@@ -11,6 +11,9 @@ See :mod:`auv_gym.rl.evaluate_table` for the metrics.
 Usage:
     .venv/bin/python scripts/eval_table.py [--episodes 100] [--seed 0] [--out auv_gym/rl/eval]
         [--policy NAME=SPEC ...] [--scenarios default,rough-sea,force-prop,correlated]
+        [--ray [ADDRESS]]
+
+``--ray [ADDRESS]`` runs the cells as Ray tasks (the same numbers but the wall times).
 """
 
 from __future__ import annotations
@@ -33,7 +36,17 @@ def main(argv: list[str] | None = None) -> int:
                         "shipped agents); SPEC is zero|lqr|fl or a model .zip")
     p.add_argument("--scenarios", default=",".join(SCENARIOS),
                    help=f"comma-separated subset of {','.join(SCENARIOS)}")
+    from auv_gym.executors import ExecutorError, add_ray_option, ray_executor_from_option
+
+    add_ray_option(p, "the cells")
     args = p.parse_args(argv)
+    try:
+        executor = ray_executor_from_option(args.ray)
+        if args.ray is not None:
+            executor.start()  # an address that cannot be reached: refused before any work
+    except ExecutorError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     if args.episodes < 2:
         p.error("--episodes: must be >= 2")
     names = [s.strip() for s in args.scenarios.split(",") if s.strip()]
@@ -54,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     cmd = " ".join(shlex.quote(a) for a in [".venv/bin/python", "scripts/eval_table.py",
                                             *(sys.argv[1:] if argv is None else argv)])
     table = run_table(args.out, policies, {s: SCENARIOS[s] for s in names}, args.episodes,
-                      args.seed, command=cmd)
+                      args.seed, command=cmd, executor=executor)
     print(open(f"{args.out}/table.md").read())
     print(f"wrote {args.out}/table.json, table.md, table.png, episodes.rrd "
           f"({table['wall_time_s']} s)")

@@ -128,6 +128,19 @@ def _without_wall_times(d: dict) -> dict:
             for k, v in d.items() if "wall" not in k}
 
 
+@pytest.mark.parametrize(("script", "address"), [("suite_table", "ray://127.0.0.1:9"),
+                                                 ("eval_table", "127.0.0.1:9")])
+def test_table_scripts_refuse_an_unreachable_address_in_one_line(capsys, tmp_path, script,  # type: ignore[no-untyped-def]
+                                                                 address) -> None:
+    from test_ray_seam import _script
+
+    out = tmp_path / "out"
+    rc = _script(script).main(["--ray", address, "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "cannot reach" in err[0] and address in err[0]
+    assert not out.exists()
+
+
 def test_benchmark_rows_on_ray_are_the_local_rows(local_ray) -> None:  # type: ignore[no-untyped-def]
     from auv_gym.estimators.bench import benchmark
     from auv_gym.estimators.report import bench_scenario

@@ -160,19 +160,23 @@ def test_a_stochastic_run_depends_on_its_seed_and_index_only() -> None:
     assert run_seed(base, 0) != run_seed(base, 1)
 
 
-def _suite_table():  # type: ignore[no-untyped-def]
-    """scripts/suite_table.py, imported from its path (it is a script, not a module)."""
+def _script(name: str):  # type: ignore[no-untyped-def]
+    """scripts/<name>.py, imported from its path (a script, not a module of a package)."""
     import importlib.util
     import pathlib
     import sys
 
-    path = pathlib.Path(__file__).parents[1] / "scripts" / "suite_table.py"
-    if "suite_table" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("suite_table", path)
+    path = pathlib.Path(__file__).parents[1] / "scripts" / f"{name}.py"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, path)
         mod = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
-        sys.modules["suite_table"] = mod
+        sys.modules[name] = mod
         spec.loader.exec_module(mod)  # type: ignore[union-attr]
-    return sys.modules["suite_table"]
+    return sys.modules[name]
+
+
+def _suite_table():  # type: ignore[no-untyped-def]
+    return _script("suite_table")
 
 
 #: A few cells of the suite table: a state cell (vector env rows), a cell that cannot
