@@ -139,8 +139,11 @@ class RayExecutor:
         try:
             # "local": a new instance even where a `ray start` left its address behind
             ray.init(address=self.address or "local", **kwargs)
-        except (ConnectionError, RuntimeError, TimeoutError) as e:
+        except Exception as e:  # Ray raises plain Exception too (a local node that
+            # timed out during startup on a loaded machine): one line, not a traceback
             first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            with contextlib.suppress(Exception):  # stop what a half-started node left
+                ray.shutdown()
             where = self.address or "a local instance"
             raise ExecutorError(f"--ray: cannot connect to Ray at {where}: {first}"
                                 ) from None

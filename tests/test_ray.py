@@ -141,6 +141,23 @@ def test_table_scripts_refuse_an_unreachable_address_in_one_line(capsys, tmp_pat
     assert not out.exists()
 
 
+def test_a_local_instance_that_fails_to_start_is_one_line_exit_2(capsys, monkeypatch,  # type: ignore[no-untyped-def]
+                                                                 ) -> None:
+    """Ray's own startup failure on a loaded machine (a plain Exception from ray.init,
+    its wording standing in here) is one line with exit status 2, not a traceback."""
+    def fail(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise Exception("The current node timed out during startup. This could happen "
+                        "because some of the raylet failed to startup\nmore detail")
+
+    monkeypatch.setattr(ray, "is_initialized", lambda: False)
+    monkeypatch.setattr(ray, "init", fail)
+    monkeypatch.setattr(ray, "shutdown", lambda: None)
+    rc, out, err = _cli(capsys, "simulate", "--paths", "4", "--times", "1", "--ray")
+    lines = err.strip().splitlines()
+    assert rc == 2 and out == "" and len(lines) == 1
+    assert "--ray" in lines[0] and "timed out during startup" in lines[0]
+
+
 def test_benchmark_rows_on_ray_are_the_local_rows(local_ray) -> None:  # type: ignore[no-untyped-def]
     from auv_gym.estimators.bench import benchmark
     from auv_gym.estimators.report import bench_scenario
