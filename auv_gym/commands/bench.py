@@ -131,7 +131,7 @@ def add_parser(subparsers: Any) -> None:
                         "left half-written)")
     from auv_gym.commands._executor import add_ray_option
 
-    add_ray_option(e, "each estimator's row of each scenario")
+    add_ray_option(e, "each truth run of each estimator's row")
     e.add_argument("--progress", action="store_true",
                    help="progress bar on stderr even when it is not a terminal")
     e.set_defaults(run=run)
