@@ -65,7 +65,10 @@ def test_ray_gives_the_local_monte_carlo_bitwise_with_one_or_two_workers(local_r
 
 def test_a_killed_worker_is_retried_and_the_result_is_unchanged(local_ray) -> None:
     """A worker process running a Monte Carlo task is SIGKILLed; Ray runs the task again
-    elsewhere and the merged statistics are still bitwise the local run's."""
+    elsewhere and the merged statistics are still bitwise the local run's. (Only this
+    module's instance's workers are candidates; if the fixture joined a Ray instance
+    started elsewhere, its workers are not this process's children and the test fails
+    with 'no worker was caught'.)"""
     kw = _kw(16 * NUMBA_CHUNK, times=[10.0, 40.0])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NumericalWarning)
@@ -83,8 +86,13 @@ def test_a_killed_worker_is_retried_and_the_result_is_unchanged(local_ray) -> No
         killed = None
         deadline = time.monotonic() + 60
         while killed is None and th.is_alive() and time.monotonic() < deadline:
-            for p in psutil.process_iter(["cmdline"]):
-                cmd = p.info["cmdline"] or []
+            # this test's own workers only (descendants of this process, which started
+            # the local instance): other sessions on the machine may run Ray too
+            for p in psutil.Process().children(recursive=True):
+                try:
+                    cmd = p.cmdline()
+                except psutil.Error:  # ended meanwhile
+                    continue
                 if cmd and cmd[0].startswith("ray::_ray_call"):
                     os.kill(p.pid, signal.SIGKILL)
                     killed = p.pid
