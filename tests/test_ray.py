@@ -65,7 +65,10 @@ def test_ray_gives_the_local_monte_carlo_bitwise_with_one_or_two_workers(local_r
 
 def test_a_killed_worker_is_retried_and_the_result_is_unchanged(local_ray) -> None:
     """A worker process running a Monte Carlo task is SIGKILLed; Ray runs the task again
-    elsewhere and the merged statistics are still bitwise the local run's."""
+    elsewhere and the merged statistics are still bitwise the local run's. (Only this
+    module's instance's workers are candidates; if the fixture joined a Ray instance
+    started elsewhere, its workers are not this process's children and the test fails
+    with 'no worker was caught'.)"""
     kw = _kw(16 * NUMBA_CHUNK, times=[10.0, 40.0])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NumericalWarning)
@@ -83,8 +86,13 @@ def test_a_killed_worker_is_retried_and_the_result_is_unchanged(local_ray) -> No
         killed = None
         deadline = time.monotonic() + 60
         while killed is None and th.is_alive() and time.monotonic() < deadline:
-            for p in psutil.process_iter(["cmdline"]):
-                cmd = p.info["cmdline"] or []
+            # this test's own workers only (descendants of this process, which started
+            # the local instance): other sessions on the machine may run Ray too
+            for p in psutil.Process().children(recursive=True):
+                try:
+                    cmd = p.cmdline()
+                except psutil.Error:  # ended meanwhile
+                    continue
                 if cmd and cmd[0].startswith("ray::_ray_call"):
                     os.kill(p.pid, signal.SIGKILL)
                     killed = p.pid
@@ -128,6 +136,36 @@ def _without_wall_times(d: dict) -> dict:
             for k, v in d.items() if "wall" not in k}
 
 
+@pytest.mark.parametrize(("script", "address"), [("suite_table", "ray://127.0.0.1:9"),
+                                                 ("eval_table", "127.0.0.1:9")])
+def test_table_scripts_refuse_an_unreachable_address_in_one_line(capsys, tmp_path, script,  # type: ignore[no-untyped-def]
+                                                                 address) -> None:
+    from test_ray_seam import _script
+
+    out = tmp_path / "out"
+    rc = _script(script).main(["--ray", address, "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "cannot reach" in err[0] and address in err[0]
+    assert not out.exists()
+
+
+def test_a_local_instance_that_fails_to_start_is_one_line_exit_2(capsys, monkeypatch,  # type: ignore[no-untyped-def]
+                                                                 ) -> None:
+    """Ray's own startup failure on a loaded machine (a plain Exception from ray.init,
+    its wording standing in here) is one line with exit status 2, not a traceback."""
+    def fail(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise Exception("The current node timed out during startup. This could happen "
+                        "because some of the raylet failed to startup\nmore detail")
+
+    monkeypatch.setattr(ray, "is_initialized", lambda: False)
+    monkeypatch.setattr(ray, "init", fail)
+    monkeypatch.setattr(ray, "shutdown", lambda: None)
+    rc, out, err = _cli(capsys, "simulate", "--paths", "4", "--times", "1", "--ray")
+    lines = err.strip().splitlines()
+    assert rc == 2 and out == "" and len(lines) == 1
+    assert "--ray" in lines[0] and "timed out during startup" in lines[0]
+
+
 def test_benchmark_rows_on_ray_are_the_local_rows(local_ray) -> None:  # type: ignore[no-untyped-def]
     from auv_gym.estimators.bench import benchmark
     from auv_gym.estimators.report import bench_scenario
@@ -138,6 +176,16 @@ def test_benchmark_rows_on_ray_are_the_local_rows(local_ray) -> None:  # type: i
     ref = benchmark(sc, **kw).as_dict(full=True)
     got = benchmark(sc, executor="ray", **kw).as_dict(full=True)
     assert _without_wall_times(got) == _without_wall_times(ref)
+
+
+def test_suite_table_cells_on_ray_are_the_local_rows(local_ray) -> None:  # type: ignore[no-untyped-def]
+    """scripts/suite_table.py's cells as Ray tasks (the script imported from its path:
+    its module is shipped to the workers by value)."""
+    from test_ray_seam import SUITE_CELLS, _suite_table
+
+    st = _suite_table()
+    ref = list(st.run_cells(SUITE_CELLS, 3, 2, 5))
+    assert list(st.run_cells(SUITE_CELLS, 3, 2, 5, executor="ray")) == ref
 
 
 def test_evaluate_ray_prints_the_local_metrics(local_ray, capsys) -> None:  # type: ignore[no-untyped-def]
