@@ -14,6 +14,11 @@ Two departures from the ideal sensor that real AUV operations produce:
   the surface). The noise is then a two-component Gaussian mixture (heavy tails); ``R``
   is its covariance (the best a linear-Gaussian filter can be told) and
   :meth:`Sensor.log_likelihood` its exact density.
+* **bias**: an additive bias ``b(t)`` on every component, ``z = H x + b + v``, drawn per
+  run as ``b(0) ~ N(0, bias_std²)`` and a random walk ``db = bias_walk dW`` (a MEMS gyro's
+  turn-on bias and its drift: bias instability, temperature). The truth draws it
+  (:meth:`Sensor.draw_bias`) on its own seed stream; the Gaussian filters estimate it in an
+  augmented state (:mod:`auv_gym.estimators.augmented`).
 """
 
 from __future__ import annotations
@@ -43,6 +48,9 @@ class Sensor:
         gaps: intervals (a, b] without readings, s (0 <= a < b), sorted, not overlapping.
         outlier_prob: probability in [0, 1) that a reading is an outlier.
         outlier_scale: an outlier's noise standard deviation over ``sigma``, >= 1.
+        bias_std: standard deviation of the initial bias b(0) per component, >= 0.
+        bias_walk: intensity of the bias random walk, units/√s, >= 0 (the bias moves by
+            N(0, bias_walk² Δt) per component over Δt).
     """
 
     name: str
@@ -52,6 +60,8 @@ class Sensor:
     gaps: tuple[tuple[float, float], ...] = ()
     outlier_prob: float = 0.0
     outlier_scale: float = 10.0
+    bias_std: float = 0.0
+    bias_walk: float = 0.0
 
     def __post_init__(self) -> None:
         idx = tuple(int(i) for i in self.indices)
@@ -89,6 +99,34 @@ class Sensor:
             raise ValueError(f"{self.name}.outlier_scale must be >= 1, got {self.outlier_scale}")
         object.__setattr__(self, "outlier_prob", p)
         object.__setattr__(self, "outlier_scale", k)
+        for fld in ("bias_std", "bias_walk"):
+            v = float(getattr(self, fld))
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{self.name}.{fld} must be finite and >= 0, got "
+                                 f"{getattr(self, fld)}")
+            object.__setattr__(self, fld, v)
+
+    @property
+    def biased(self) -> bool:
+        """True if the readings carry a bias (``bias_std`` or ``bias_walk`` > 0)."""
+        return self.bias_std > 0 or self.bias_walk > 0
+
+    def bias_var(self, t: npt.ArrayLike) -> Array:
+        """Prior variance of each bias component at times ``t``: bias_std² + bias_walk² t."""
+        return self.bias_std**2 + self.bias_walk**2 * np.asarray(t, dtype=np.float64)
+
+    def draw_bias(self, times: npt.ArrayLike, n_runs: int, rng: np.random.Generator
+                  ) -> Array:
+        """Bias paths at the reading instants ``times`` (K,), shape (n_runs, K, dim):
+        b(0) ~ N(0, bias_std²), increments N(0, bias_walk² Δt), independent components."""
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        dt = np.diff(np.concatenate([[0.0], t]))
+        if np.any(dt < 0):
+            raise ValueError("times must be sorted and >= 0")
+        b0 = rng.standard_normal((n_runs, 1, self.dim)) * self.bias_std
+        steps = rng.standard_normal((n_runs, t.size, self.dim)) * (
+            self.bias_walk * np.sqrt(dt)[None, :, None])
+        return b0 + np.cumsum(steps, axis=1)
 
     @property
     def dim(self) -> int:
@@ -183,11 +221,15 @@ class Sensor:
         """Noise-free reading H x, batch-first: (..., 6) -> (..., dim)."""
         return np.asarray(x, dtype=np.float64)[..., list(self.indices)]
 
-    def measure(self, x: npt.ArrayLike, rng: np.random.Generator) -> Array:
-        """A noisy reading H x + v, batch-first: v ~ N(0, diag σ²), or with probability
-        ``outlier_prob`` per reading (all components together) σ scaled by ``outlier_scale``.
+    def measure(self, x: npt.ArrayLike, rng: np.random.Generator,
+                bias: npt.ArrayLike | None = None) -> Array:
+        """A noisy reading H x + b + v, batch-first: v ~ N(0, diag σ²), or with probability
+        ``outlier_prob`` per reading (all components together) σ scaled by ``outlier_scale``;
+        ``bias`` b (broadcast to the readings' shape, default 0) from :meth:`draw_bias`.
         """
         z = self.ideal(x)
+        if bias is not None:
+            z = z + np.asarray(bias, dtype=np.float64)
         v = rng.standard_normal(z.shape) * np.asarray(self.sigma)
         if self.outlier_prob > 0:
             out = rng.random(z.shape[:-1]) < self.outlier_prob

@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from auv_gym.dynamics import STATE_DIM, STATE_NAMES
+from auv_gym.estimators.augmented import for_sensors
 from auv_gym.estimators.base import Estimator
 from auv_gym.estimators.metrics import (
     EstimatorMetrics,
@@ -57,9 +58,12 @@ def make_estimator(name: str, sc: Scenario, **options: Any) -> Estimator:
     ``module:Attr``) for scenario ``sc``.
 
     The estimator is told the scenario's true model (vehicle, noise, tau); ``options``
-    go to its constructor (e.g. ``n_members``, ``seed`` for ``enkf``).
+    go to its constructor (e.g. ``n_members``, ``seed`` for ``enkf``). Where a sensor is
+    biased the filter estimates the bias in an augmented state
+    (:func:`~auv_gym.estimators.augmented.for_sensors`).
     """
-    return resolve(name).spec.factory(sc, **options)
+    spec = resolve(name).spec
+    return for_sensors(spec.factory(sc, **options), sc.sensors, open_loop=spec.open_loop)
 
 
 def estimator_seed(seed: int | None, name: str) -> int | None:
@@ -76,6 +80,11 @@ def run_resolved(res: Resolved, sc: Scenario, truth: TruthSet, options: dict[str
     if res.spec.stochastic and "seed" not in opts:
         opts["seed"] = estimator_seed(seed, res.name)
     est = res.spec.factory(sc, **opts)
+    suite = sc.sensors if sensors is None else sensors
+    if res.spec.smoother is not None and any(s.biased for s in suite.sensors):
+        raise ValueError(f"{res.name}: the RTS smoothers do not carry sensor biases; "
+                         f"scenario {sc.name!r} has a biased sensor")
+    est = for_sensors(est, suite, open_loop=res.spec.open_loop)
     if res.spec.open_loop:
         runs = run_open_loop(est, truth, sensors=sensors)
         if on_run is not None:

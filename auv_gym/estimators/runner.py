@@ -207,7 +207,8 @@ def run_open_loop(estimator: Estimator, truth: TruthSet,
     measures its step times) and every run's readings are scored against that belief,
     vectorised: at a sensor instant t the prior is N(x(t), P(t)) (t is an evaluation
     time), y = z - H x(t), S = H P(t) Hᵀ + R, NIS = yᵀ S⁻¹ y and
-    log N(y; 0, S), as :func:`~auv_gym.estimators.base.innovation_stats` computes them.
+    log N(y; 0, S), as :func:`~auv_gym.estimators.base.innovation_stats` computes them
+    (for a biased sensor S also has the bias's prior variance, ``Sensor.bias_var``).
     The result equals :func:`run_estimator`'s to round-off (tested), at the cost of one
     run. Repairs and failures of the single run are reported for every run.
 
@@ -225,14 +226,19 @@ def run_open_loop(estimator: Estimator, truth: TruthSet,
         cols = list(s.indices)
         hx = one.x[idx][:, cols]  # (K, d)
         S = one.P[idx][:, cols][:, :, cols] + s.R  # (K, d, d)
-        L = np.linalg.cholesky(S)
         y = truth.measurements[s.name] - hx  # (N, K, d)
+        L = np.linalg.cholesky(S)
+        w0 = np.linalg.solve(L, y[0][..., None])[..., 0]
+        if not np.allclose(np.sum(w0 * w0, axis=-1), one.nis[s.name], rtol=1e-9,
+                           atol=1e-12, equal_nan=True):
+            raise ValueError(f"{estimator.name} is not open-loop: its belief changed at a "
+                             f"{s.name} update")
+        if s.biased:  # the bias's prior spread at each instant (the predictor's knowledge)
+            S = S + s.bias_var(truth.sensor_times[s.name])[:, None, None] * np.eye(s.dim)
+            L = np.linalg.cholesky(S)
         w = np.linalg.solve(np.broadcast_to(L, (n, *L.shape)), y[..., None])[..., 0]
         v = np.sum(w * w, axis=-1)
         logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
-        if not np.allclose(v[0], one.nis[s.name], rtol=1e-9, atol=1e-12, equal_nan=True):
-            raise ValueError(f"{estimator.name} is not open-loop: its belief changed at a "
-                             f"{s.name} update")
         nis[s.name] = v
         ll[s.name] = -0.5 * (v + logdet + s.dim * math.log(2.0 * math.pi))
     return EstimatorRuns(

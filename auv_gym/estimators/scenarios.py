@@ -25,6 +25,13 @@ operations produce and the Gaussian closure cannot represent:
     (returns from fish, bubbles, the surface): heavy-tailed readings. Gaussian filters are
     told the noise's true covariance (the best a linear filter can use); the particle
     filters use its exact mixture density.
+``gyro-bias``
+    A low-cost MEMS gyro (50 Hz, σ 1e-3 rad/s) whose bias is unknown at the start
+    (turn-on bias σ 0.01 rad/s per axis, 0.57 °/s) and drifts as a random walk
+    (5e-4 rad/s/√s: temperature, bias instability), with the DVL at 5 Hz, on the turning
+    1 m/s survey of ``dvl-gaps`` in paper-high's sea, 30 s. The filters estimate the bias
+    in an augmented 9-D state (:mod:`auv_gym.estimators.augmented`); it is seen only
+    through the dynamics: the DVL sees v rotated by the true ω, the gyro ω + b.
 
 A custom scenario comes from a YAML file (:func:`load_scenario_file`, ``--scenario-file``)::
 
@@ -37,7 +44,7 @@ A custom scenario comes from a YAML file (:func:`load_scenario_file`, ``--scenar
     sensors:
       dvl: {rate_hz: 1, sigma: 0.01, gaps: [[10, 25]], outlier_prob: 0.05,
             outlier_scale: 20}
-      gyro: off              # or {rate_hz: .., sigma: ..}
+      gyro: off              # or {rate_hz: .., sigma: .., bias_std: .., bias_walk: ..}
 
 Every key is checked; an error names it (``sensors.dvl.rate_hz: must be > 0 …``).
 """
@@ -62,12 +69,14 @@ from auv_gym.sensors import Sensor, SensorSuite, dvl, gyro
 
 #: paper-high's linear noise with ten times its angular noise (wave-induced moments).
 ROLLING_SEA = AdditiveNoise((4e-3, 2e-3, 4e-3, 1e-2, 1e-2, 8e-3))
+#: The survey kinematics of ``dvl-gaps`` and ``gyro-bias`` (1 m/s, turning at 0.35 rad/s).
+SURVEY_X0 = (1.0, 0.1, 0.05, 0.25, -0.19, 0.15)
 
 
 def _dvl_gaps() -> Scenario:
     return Scenario(
         "dvl-gaps", noise=ROLLING_SEA,
-        x0_mean=(1.0, 0.1, 0.05, 0.25, -0.19, 0.15),
+        x0_mean=SURVEY_X0,
         P0_std=(0.05, 0.05, 0.05, 0.05, 0.05, 0.05), t_end=60.0, eval_dt=0.5,
         sensors=SensorSuite(dvl=Sensor("dvl", (0, 1, 2), 1.0, 0.01,
                                        gaps=((10.0, 25.0), (35.0, 55.0))), gyro=None))
@@ -85,6 +94,14 @@ def _dvl_outliers() -> Scenario:
         name="dvl-outliers",
         sensors=SensorSuite(dvl=Sensor("dvl", (0, 1, 2), 5.0, 0.01, outlier_prob=0.1,
                                        outlier_scale=30.0), gyro=gyro()))
+
+
+def _gyro_bias() -> Scenario:
+    return Scenario(
+        "gyro-bias", noise=PAPER_HIGH, x0_mean=SURVEY_X0,
+        P0_std=(0.05, 0.05, 0.05, 0.02, 0.02, 0.02), t_end=30.0,
+        sensors=SensorSuite(dvl=dvl(), gyro=Sensor("gyro", (3, 4, 5), 50.0, 1e-3,
+                                                    bias_std=0.01, bias_walk=5e-4)))
 
 
 @dataclass(frozen=True)
@@ -112,11 +129,13 @@ BENCH_SCENARIOS: dict[str, ScenarioSpec] = {
                            "(hard)"),
     "dvl-outliers": ScenarioSpec(_dvl_outliers, "paper-high, 10% DVL outliers at 30 σ "
                                  "(hard)"),
+    "gyro-bias": ScenarioSpec(_gyro_bias, "MEMS gyro with an unknown, drifting bias "
+                              "(augmented state), DVL 5 Hz, turning at 1 m/s (hard)"),
 }
 #: Former names, refused with a pointer to the one spelling (no aliases: one name each).
 RENAMED_SCENARIOS = {"thrust": "force-proportional"}
 #: The scenarios chosen to separate methods.
-HARD_SCENARIOS = ("dvl-gaps", "tumble", "dvl-outliers")
+HARD_SCENARIOS = ("dvl-gaps", "tumble", "dvl-outliers", "gyro-bias")
 
 
 def bench_scenario(name: str) -> Scenario:
@@ -184,7 +203,8 @@ def _noise(v: Any) -> NoiseModel:
         raise ScenarioFileError(f"noise.{kind}: {err}") from None
 
 
-_SENSOR_KEYS = {"rate_hz", "sigma", "gaps", "outlier_prob", "outlier_scale"}
+_SENSOR_KEYS = {"rate_hz", "sigma", "gaps", "outlier_prob", "outlier_scale", "bias_std",
+                "bias_walk"}
 
 
 def _sensor(name: str, v: Any) -> Sensor | None:
@@ -196,7 +216,7 @@ def _sensor(name: str, v: Any) -> Sensor | None:
         return base
     d = _mapping(key, v, _SENSOR_KEYS)
     kw: dict[str, Any] = {"rate_hz": base.rate_hz, "sigma": base.sigma[0]}
-    for k in ("rate_hz", "sigma", "outlier_prob", "outlier_scale"):
+    for k in ("rate_hz", "sigma", "outlier_prob", "outlier_scale", "bias_std", "bias_walk"):
         if k in d:
             kw[k] = _num(f"{key}.{k}", d[k])
     if "gaps" in d:

@@ -142,6 +142,8 @@ class TruthSet:
         sensor_times: per enabled sensor, its instants (K,) (each is one of ``times``).
         measurements: per enabled sensor, the readings (N, K, dim).
         seed: the seed the runs were drawn with.
+        biases: per biased sensor, its bias at its instants (N, K, dim) (the readings
+            include it); empty when no sensor is biased.
     """
 
     scenario: Scenario
@@ -152,6 +154,7 @@ class TruthSet:
     sensor_times: dict[str, Array]
     measurements: dict[str, Array]
     seed: int | None
+    biases: dict[str, Array] = field(default_factory=dict)
 
     @property
     def n_runs(self) -> int:
@@ -169,7 +172,8 @@ class TruthSet:
             raise ValueError(f"runs must select at least one run, got {runs!r}")
         return dataclasses.replace(
             self, states=states,
-            measurements={k: v[sel] for k, v in self.measurements.items()})
+            measurements={k: v[sel] for k, v in self.measurements.items()},
+            biases={k: v[sel] for k, v in self.biases.items()})
 
     def run_measurements(self, run: int) -> dict[str, Array]:
         """Readings of one run: per sensor, shape (K, dim)."""
@@ -217,8 +221,9 @@ def seed_stream(seed: int | None, purpose: str) -> np.random.SeedSequence:
     """An independent seed stream of the benchmark for one ``purpose``.
 
     :func:`simulate_truth` spawns children 0–3 of ``SeedSequence(seed)`` (x0, paths, DVL,
-    gyro). Every other random consumer (a Monte Carlo check, the closure check, a
-    stochastic estimator) gets ``SeedSequence(seed, spawn_key=(2**31 + crc32(purpose),))``:
+    gyro) and, for biased sensors, children 4–5 (the DVL's and the gyro's bias). Every
+    other random consumer (a Monte Carlo check, the closure check, a stochastic estimator)
+    gets ``SeedSequence(seed, spawn_key=(2**31 + crc32(purpose),))``:
     a child key no truth stream uses, different for every purpose, so no check reuses the
     truth runs' draws and no two checks share theirs.
     """
@@ -270,12 +275,19 @@ def simulate_truth(sc: Scenario, n_runs: int, seed: int | None = 0, dt: float = 
     states = np.ascontiguousarray(np.swapaxes(paths, 0, 1))  # (N, T, 6)
     sensor_times: dict[str, Array] = {}
     meas: dict[str, Array] = {}
-    for s, seq in ((sc.sensors.dvl, s_dvl), (sc.sensors.gyro, s_gyro)):
+    biases: dict[str, Array] = {}
+    # Spawned after children 0-3 (and only if needed): the unbiased streams are unchanged.
+    s_bias = ss.spawn(2) if any(s.biased for s in sc.sensors.sensors) else (None, None)
+    for s, seq, bseq in ((sc.sensors.dvl, s_dvl, s_bias[0]),
+                         (sc.sensors.gyro, s_gyro, s_bias[1])):
         if s is None:
             continue
         ts = s.sample_times(sc.t_end)
         idx = index_of(times, ts)
         sensor_times[s.name] = ts
-        meas[s.name] = s.measure(states[:, idx, :], np.random.default_rng(seq))
+        bias = None
+        if s.biased:
+            bias = biases[s.name] = s.draw_bias(ts, n_runs, np.random.default_rng(bseq))
+        meas[s.name] = s.measure(states[:, idx, :], np.random.default_rng(seq), bias=bias)
     return TruthSet(scenario=sc, times=times, states=states, x0_mean=sc.m0, P0=sc.P0,
-                    sensor_times=sensor_times, measurements=meas, seed=seed)
+                    sensor_times=sensor_times, measurements=meas, seed=seed, biases=biases)

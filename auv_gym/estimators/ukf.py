@@ -263,10 +263,15 @@ class BatchedUKF(Estimator, UnscentedKalmanFilter):
 
     def compute_process_sigmas(self, dt, fx=None, **fx_args):  # type: ignore[no-untyped-def]
         """Sigma points of N(x, P) through the flow over ``dt``: one batched RK4 call."""
+        #: (prior points or None, their images under the flow) of the last predict: the
+        #: augmented filter's statistical linear regression (auv_gym.estimators.augmented).
         if not self.batched:
-            return UnscentedKalmanFilter.compute_process_sigmas(self, dt, fx, **fx_args)
+            UnscentedKalmanFilter.compute_process_sigmas(self, dt, fx, **fx_args)
+            self.flow_points = (None, self.sigmas_f)
+            return None
         sigmas = self.points_fn.sigma_points(self.x, self.P)
         self.sigmas_f = drift_rk4(sigmas, self.tau, self.params, dt, self.max_step)
+        self.flow_points = (sigmas, self.sigmas_f)
         return None
 
     def _reset(self, x0: Array, P0: Array) -> None:
