@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from _est_runs import shared_runs, shared_truths
 
 from auv_gym import rerun_log as rl
 from auv_gym.cli import main
@@ -36,6 +37,7 @@ from auv_gym.estimators.report import (
 )
 from auv_gym.estimators.runner import run_open_loop
 from auv_gym.estimators.timing import ukf_speedup
+from auv_gym.estimators.truth import default_t_min
 
 ISSUE_KEYS = {"scenario", "estimator", "rmse", "rmse_linear", "rmse_angular", "anees",
               "anees_bounds",
@@ -206,19 +208,20 @@ def test_recording_reads_back_as_run_0(small, truth_small):
 
 @pytest.fixture(scope="module")
 def consistency_run():
-    """paper-low and paper-high, N = 20 runs of 4 s (seed 2024), through the CLI."""
-    import io
-    import sys
-
-    with pytest.MonkeyPatch.context() as mp:
-        buf = io.StringIO()
-        mp.setattr(sys, "stdout", buf)
-        rc = main(["bench", "estimators", "--runs", "20", "--seed", "2024", "--t-end", "4",
-                   "--scenario", "paper-low,paper-high", "--estimators",
-                   "predictor,ekf2,ukf", "--mc-paths", "0", "--ukf-steps", "0", "--json"])
-    assert rc == 0
-    doc = json.loads(buf.getvalue())
-    return {(r["scenario"], r["estimator"]): r for r in doc["rows"]}
+    """paper-low and paper-high, N = 20 runs of 4 s (seed 2024), scored as the command
+    scores them (from the default t_min, the rows' keys): the runs are computed once per
+    session and shared with tests/test_estimators.py (tests/_est_runs.py); that the
+    command reports exactly the library's numbers on the same truth is
+    test_rows_equal_the_library_on_the_same_truth."""
+    truths = shared_truths()
+    out = {}
+    for (sc_name, est), runs in shared_runs().items():
+        truth = truths[sc_name]
+        d = evaluate(runs, truth, t_min=default_t_min(truth.sensors)).as_dict()
+        out[sc_name, est] = {**d, "anees": d["anees"]["mean"],
+                             "anees_bounds": d["anees"]["bounds"],
+                             "frac_in_bounds": d["anees"]["fraction_inside"]}
+    return out
 
 
 @pytest.mark.parametrize("sc_name", ["paper-low", "paper-high"])

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import io
 import json
 import runpy
@@ -12,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
+from _est_runs import N_RUNS, T_END, shared_runs, shared_truths
 from filterpy.kalman import ExtendedKalmanFilter, SimplexSigmaPoints, UnscentedKalmanFilter
 
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0, jacobian
@@ -46,35 +46,20 @@ from auv_gym.moments import predict
 from auv_gym.noise import PAPER_HIGH, PAPER_LOW, diffusion_cov
 from auv_gym.sensors import SensorSuite, dvl, gyro
 
-N_RUNS = 20
-T_END = 4.0
 NO_SENSORS = SensorSuite(None, None)
 
 
 @pytest.fixture(scope="module")
 def truths():
-    return {name: simulate_truth(scenario(name).replace(t_end=T_END), N_RUNS, seed=2024)
-            for name in ("paper-low", "paper-high")}
+    return shared_truths()
 
 
 @pytest.fixture(scope="module")
 def results(truths):
-    """Metrics of predictor, ekf2 and ukf on both scenarios (computed once)."""
-    out = {}
-    for sc_name, truth in truths.items():
-        for est in ("ekf2", "ukf"):
-            runs = run_estimator(make_estimator(est, truth.scenario), truth)
-            out[sc_name, est] = evaluate(runs, truth)
-        # The predictor ignores the readings, so its belief is the same in every run:
-        # run it once and score that belief against all N truth runs.
-        sc = truth.scenario
-        one = run_estimator(make_estimator("predictor", sc), truth.subset(1))
-        n = truth.n_runs
-        out[sc_name, "predictor"] = evaluate(dataclasses.replace(
-            one, x=np.repeat(one.x, n, axis=0), P=np.repeat(one.P, n, axis=0),
-            nis={}, log_likelihood={}, repairs=np.zeros(n, int), failures=np.zeros(n, int)),
-            truth)
-    return out
+    """Metrics of predictor, ekf2 and ukf on both scenarios (the runs computed once per
+    session, tests/_est_runs.py; the predictor's belief, the same in every run, is run
+    once and scored against all N truth runs)."""
+    return {key: evaluate(runs, truths[key[0]]) for key, runs in shared_runs().items()}
 
 
 # -- the results the issue asks for ---------------------------------------------------

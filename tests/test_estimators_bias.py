@@ -162,3 +162,14 @@ def test_scenario_file_takes_bias_keys_and_checks_them():
     assert sc.sensors.gyro.biased and sc.sensors.gyro.bias_walk == 1e-3
     with pytest.raises(ValueError, match=r"sensors\.gyro\.bias_walk must be finite and >= 0"):
         scenario_from_dict({"name": "x", "sensors": {"gyro": {"bias_walk": -1}}})
+
+
+def test_cli_refuses_a_bias_blind_estimator_before_any_work(capsys):
+    from auv_gym.cli import main
+
+    rc = main(["bench", "estimators", "--runs", "2", "--t-end", "1", "--scenario",
+               "gyro-bias", "--estimators", "ekf2,rbpf", "--mc-paths", "0",
+               "--closure-times", "none", "--ukf-steps", "0"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1
+    assert "--estimators: estimator 'rbpf' does not estimate sensor biases" in err

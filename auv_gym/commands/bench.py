@@ -362,6 +362,13 @@ def run(args: argparse.Namespace) -> int:
     for name in est_names:  # plug-ins are imported (and checked) before any work
         resolve(name)
     _preflight(scenarios, est_names, n_runs, open_loop)
+    from auv_gym.estimators.bench import check_bias_support
+
+    for sc in scenarios:  # a biased sensor needs estimators that carry the bias
+        try:
+            check_bias_support(est_names, sc)
+        except ValueError as err:
+            raise UsageError(f"--estimators: {err}") from None
     from auv_gym.commands._executor import executor_from_args
 
     executor = executor_from_args(args)

@@ -60,11 +60,16 @@ def for_sensors(est: Estimator, sensors: SensorSuite, open_loop: bool = False) -
     if not biased or open_loop or getattr(est, "estimates_bias", False):
         return est
     if not supports_bias(est):
-        raise ValueError(
-            f"estimator {est.name!r} does not estimate sensor biases, and the "
-            f"{', '.join(s.name for s in biased)} reading{'s are' if len(biased) > 1 else ' is'}"
-            " biased here; use ekf2, ekf1, ukf or ckf (augmented state)")
+        raise ValueError(bias_refusal(est.name, sensors))
     return BiasAugmented(est, sensors)
+
+
+def bias_refusal(name: str, sensors: SensorSuite) -> str:
+    """The one-line reason an estimator ``name`` cannot run with these biased sensors."""
+    biased = [s.name for s in sensors.sensors if s.biased]
+    return (f"estimator {name!r} does not estimate sensor biases, and the "
+            f"{', '.join(biased)} reading{'s are' if len(biased) > 1 else ' is'} biased "
+            "here; use ekf2, ekf1, ukf or ckf (augmented state)")
 
 
 class BiasAugmented(Estimator):

@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from auv_gym.dynamics import STATE_DIM, STATE_NAMES
-from auv_gym.estimators.augmented import for_sensors
+from auv_gym.estimators.augmented import bias_refusal, for_sensors, supports_bias
 from auv_gym.estimators.base import Estimator
 from auv_gym.estimators.metrics import (
     EstimatorMetrics,
@@ -175,12 +175,34 @@ class BenchmarkResult:
         }
 
 
+def check_bias_support(estimators: Sequence[Any], sc: Scenario,
+                       sensors: SensorSuite | None = None) -> None:
+    """Before any work: where a sensor of ``sc`` (or ``sensors``) is biased, every
+    closed-loop estimator must estimate the bias (the augmentable EKFs, UKF and CKF, or an
+    estimator that says ``estimates_bias``); the smoothers never do.
+
+    Raises:
+        ValueError: naming the estimator and the biased sensor.
+    """
+    suite = sc.sensors if sensors is None else sensors
+    if not any(s.biased for s in suite.sensors):
+        return
+    for res in resolve_all(estimators):
+        if res.spec.smoother is not None:
+            raise ValueError(f"{res.name}: the RTS smoothers do not carry sensor biases; "
+                             f"scenario {sc.name!r} has a biased sensor")
+        if not res.spec.open_loop:
+            est = res.spec.factory(sc)
+            if not (getattr(est, "estimates_bias", False) or supports_bias(est)):
+                raise ValueError(bias_refusal(res.name, suite))
+
+
 def prepare_truth(sc: Scenario, estimators: Sequence[Any], n_runs: int, seed: int | None,
                   truth: TruthSet | None) -> TruthSet:
     """Check the estimators (:func:`~auv_gym.estimators.registry.resolve_all`) and return
     the truth runs to score them on: ``truth`` if given (it must belong to ``sc``), else
-    ``n_runs`` fresh runs drawn with ``seed``."""
-    resolve_all(estimators)
+    ``n_runs`` fresh runs drawn with ``seed``; :func:`check_bias_support` first."""
+    check_bias_support(estimators, sc)
     if truth is None:
         return simulate_truth(sc, n_runs, seed=seed)
     if truth.scenario != sc:
