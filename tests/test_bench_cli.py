@@ -248,12 +248,16 @@ def test_closure_holds_at_low_noise_and_departs_at_rough_sea():
     # standard errors with 2M paths (8.4 measured): beyond what the low-noise case shows,
     # with margin (at M paths, 6 expected, one seed of the kernel's streams gave 4.8).
     M = 4000
-    low = run_closure(bench_scenario("paper-low"), [50.0, 100.0], n_paths=M, dt=0.02, seed=3)
+    # (exact=False: the comparison with the exact moments is
+    # tests/test_estimators_exact.py::test_long_horizon_closure_check_against_the_exact_solution)
+    low = run_closure(bench_scenario("paper-low"), [50.0, 100.0], n_paths=M, dt=0.02, seed=3,
+                      exact=False)
     assert np.max(np.abs(low.check.mean_z)) < 4.5
     assert np.max(np.abs(low.check.rel_var_error)) < 4.5 * math.sqrt(2 / M)
     assert np.all((low.check.nees > low.check.nees_lower)
                   & (low.check.nees < low.check.nees_upper))
-    rough = run_closure(bench_scenario("rough-sea"), [100.0], n_paths=2 * M, dt=0.02, seed=3)
+    rough = run_closure(bench_scenario("rough-sea"), [100.0], n_paths=2 * M, dt=0.02, seed=3,
+                        exact=False)
     assert np.max(np.abs(rough.check.mean_z)) > 5.0
 
 
