@@ -244,22 +244,32 @@ def test_particle_filters_reject_bad_options():
 
 def test_rts_smoothers_are_consistent_beat_their_filters_and_agree(easy_truth):
     from auv_gym.estimators.bench import benchmark
+    from auv_gym.estimators.smoother import rts_ekf, rts_ukf
+    from auv_gym.estimators.truth import default_t_min
 
     truth = easy_truth.subset(8)
     sc = truth.scenario
-    res = benchmark(sc, ["ekf2", "ekf2-rts", "ukf", "ukf-rts"], truth=truth)
+    t_min = default_t_min(sc.sensors)
+    # Each filter runs once; its smoother is applied to that track (what the registry's
+    # ekf2-rts / ukf-rts rows do, checked on one run at the end).
+    filt = {f: run_estimator(make_estimator(f, sc), truth) for f in ("ekf2", "ukf")}
+    smooth = {"ekf2": rts_ekf(filt["ekf2"], sc), "ukf": rts_ukf(filt["ukf"], sc)}
     lo, hi = chi2_bounds(6, truth.n_runs, 0.99)
     for f in ("ekf2", "ukf"):
-        s = res.metrics[f"{f}-rts"]
+        s = evaluate(smooth[f], truth, t_min=t_min)
+        m = evaluate(filt[f], truth, t_min=t_min)
         assert lo < s.nees.mean < hi
         # All of a run's readings: smaller errors than the filter's (v: the DVL every 0.2 s).
-        assert s.rmse_linear < 0.85 * res.metrics[f].rmse_linear
-        assert s.rmse_angular < res.metrics[f].rmse_angular
+        assert s.rmse_linear < 0.85 * m.rmse_linear
+        assert s.rmse_angular < m.rmse_angular
     # Smoothing changes nothing at the last time (no later reading); the two smoothers
     # are the same smoother where the model is nearly linear.
-    from auv_gym.estimators.smoother import rts_ekf, rts_ukf
-
-    runs = run_estimator(make_estimator("ukf", sc), truth.subset(2))
-    a, b = rts_ukf(runs, sc), rts_ekf(runs, sc)
-    np.testing.assert_array_equal(a.x[:, -1], runs.x[:, -1])
+    a, b = smooth["ukf"], rts_ekf(filt["ukf"], sc)
+    np.testing.assert_array_equal(a.x[:, -1], filt["ukf"].x[:, -1])
     assert np.max(np.sqrt(nees(a.x, a.P, b.x))) < 0.05
+    # The registry rows are these smoothers over their filters' tracks.
+    one = truth.subset(1)
+    res = benchmark(sc, ["ekf2-rts"], truth=one)
+    want = evaluate(rts_ekf(run_estimator(make_estimator("ekf2", sc), one), sc), one,
+                    t_min=t_min)
+    np.testing.assert_array_equal(res.metrics["ekf2-rts"].rmse, want.rmse)
