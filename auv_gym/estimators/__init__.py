@@ -9,7 +9,10 @@ resolves plug-ins); :func:`benchmark` does all of it for one scenario (what ``au
 estimators`` calls), :func:`predictor_check` compares the predictor with Monte Carlo.
 Scenarios, easy and hard, and scenario files: :mod:`auv_gym.estimators.scenarios`.
 :mod:`auv_gym.estimators.report` builds that command's report (rows, Markdown, plots,
-Rerun recordings) and :mod:`auv_gym.estimators.timing` its UKF speed ratio.
+Rerun recordings) and :mod:`auv_gym.estimators.timing` its UKF speed ratio. Where a
+sensor is biased (the ``gyro-bias`` scenario), :func:`make_estimator` wraps the EKFs, the
+UKF and the CKF in :class:`~auv_gym.estimators.augmented.BiasAugmented`, which estimates
+the bias in an augmented state.
 
 ==============  ==========================================================================
 ``predictor``   the paper's moment predictor, eq. 5a/5b, no observations
@@ -31,6 +34,7 @@ from typing import Any
 #: filterpy and scipy): ``auv-gym --help`` and ``predict`` stay light.
 _LAZY = {
     "BatchedUKF": "auv_gym.estimators.ukf",
+    "BiasAugmented": "auv_gym.estimators.augmented",
     "BenchmarkResult": "auv_gym.estimators.bench",
     "ConsistencyStats": "auv_gym.estimators.metrics",
     "ContinuousDiscreteEKF": "auv_gym.estimators.ekf",
@@ -84,6 +88,7 @@ __all__ = [
     "SCENARIOS",
     "BatchedUKF",
     "BenchmarkResult",
+    "BiasAugmented",
     "ConsistencyStats",
     "ContinuousDiscreteEKF",
     "Estimator",
