@@ -173,3 +173,16 @@ def test_cli_refuses_a_bias_blind_estimator_before_any_work(capsys):
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1
     assert "--estimators: estimator 'rbpf' does not estimate sensor biases" in err
+
+
+def test_benchmark_rows_run_the_augmented_filter_run_by_run(truth):
+    """The benchmark sends each run of a registered filter to its own task: every such
+    task wraps the filter in the bias-augmented state, as make_estimator does (the row's
+    NEES equals the augmented filter's run on the same truth)."""
+    r = benchmark(truth.scenario, ["ekf2"], truth=truth)
+    direct = evaluate(run_estimator(make_estimator("ekf2", truth.scenario), truth), truth,
+                      t_min=r.t_min)
+    np.testing.assert_allclose(r.metrics["ekf2"].nees.average, direct.nees.average,
+                               rtol=1e-12)
+    lo, hi = chi2_bounds(6, N_RUNS, 0.99)
+    assert lo < r.metrics["ekf2"].nees.mean < hi

@@ -112,7 +112,20 @@ def run_one(res: Resolved, sc: Scenario, truth_run: TruthSet, opts: dict[str, An
         est = res.spec.factory(sc, **{**opts, "seed": run_seed(opts.get("seed"), run)})
     elif est is None:
         est = res.spec.factory(sc, **opts)
+    est = _with_biases(res, est, sc, sensors)
     return _finish_row(res, run_estimator(est, truth_run, sensors=sensors), sc)
+
+
+def _with_biases(res: Resolved, est: Estimator, sc: Scenario,
+                 sensors: SensorSuite | None) -> Estimator:
+    """``est`` as it runs on the scenario's sensors: in a bias-augmented state where a
+    sensor is biased (:func:`~auv_gym.estimators.augmented.for_sensors`); a smoother,
+    which carries no bias, refused there."""
+    suite = sc.sensors if sensors is None else sensors
+    if res.spec.smoother is not None and any(s.biased for s in suite.sensors):
+        raise ValueError(f"{res.name}: the RTS smoothers do not carry sensor biases; "
+                         f"scenario {sc.name!r} has a biased sensor")
+    return for_sensors(est, suite, open_loop=res.spec.open_loop)
 
 
 def concat_runs(pieces: Sequence[EstimatorRuns]) -> EstimatorRuns:
@@ -152,12 +165,7 @@ def run_resolved(res: Resolved, sc: Scenario, truth: TruthSet, options: dict[str
             if on_run is not None:
                 on_run()
         return concat_runs(pieces)
-    est = res.spec.factory(sc, **opts)
-    suite = sc.sensors if sensors is None else sensors
-    if res.spec.smoother is not None and any(s.biased for s in suite.sensors):
-        raise ValueError(f"{res.name}: the RTS smoothers do not carry sensor biases; "
-                         f"scenario {sc.name!r} has a biased sensor")
-    est = for_sensors(est, suite, open_loop=res.spec.open_loop)
+    est = _with_biases(res, res.spec.factory(sc, **opts), sc, sensors)
     if res.spec.open_loop:
         runs = run_open_loop(est, truth, sensors=sensors)
         if on_run is not None:
