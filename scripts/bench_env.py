@@ -15,9 +15,15 @@ when other jobs share the cores), after a warm-up; actions are random, drawn bef
 timing. Episodes that end are reset (single envs) or autoreset (vector envs), as in
 training.
 
+``--baseline DIR`` then times the single env and the native vector env of the package in
+``DIR`` (e.g. ``git archive <commit> auv_gym | tar -x -C DIR``) and of this tree, each in
+a fresh subprocess, interleaved for ``--rounds`` rounds, and prints after/before per
+round and the median ratio (before and after side by side in one run).
+
 Usage:
     .venv/bin/python scripts/bench_env.py [--num-envs 1024] [--seconds 2] [--repeats 3]
         [--scheme sra|em] [--clock wall|cpu] [--parallel] [--json]
+        [--baseline DIR [--rounds 3]]
 """
 
 from __future__ import annotations
@@ -26,6 +32,9 @@ import argparse
 import json
 import os
 import platform
+import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 
@@ -34,6 +43,8 @@ import numba
 import numpy as np
 
 import auv_gym  # noqa: F401  (registers AUVStabilize-v0)
+
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
 CLOCK = time.perf_counter
@@ -90,6 +101,35 @@ def vector_env_rate(envs: gym.vector.VectorEnv, seconds: float, repeats: int) ->
     return rate
 
 
+def tree_rates(tree: str, args: argparse.Namespace) -> dict[str, float]:
+    """Single-env and native-vector-env rates of the package in ``tree`` (a subprocess)."""
+    env = {**os.environ, "PYTHONPATH": os.path.abspath(tree)}
+    cmd = [sys.executable, os.path.abspath(__file__), "--child", "--num-envs",
+           str(args.num_envs), "--seconds", str(args.seconds), "--repeats", str(args.repeats),
+           "--scheme", args.scheme, "--clock", args.clock]
+    res = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def before_after(args: argparse.Namespace) -> None:
+    """Interleaved rounds of the baseline tree and this tree (see the module docstring)."""
+    print(f"\nbefore/after, {args.rounds} interleaved rounds, fresh subprocess each "
+          f"({args.clock} clock, best of {args.repeats} x {args.seconds:g} s); baseline = "
+          f"{args.baseline}")
+    ratios: dict[str, list[float]] = {"single": [], "native": []}
+    for r in range(args.rounds):
+        b = tree_rates(args.baseline, args)
+        a = tree_rates(HERE, args)
+        for k in ratios:
+            ratios[k].append(a[k] / b[k])
+        print(f"  round {r + 1}: single env {b['single']:10,.0f} -> {a['single']:10,.0f} "
+              f"steps/s ({a['single'] / b['single']:.3f}x); native {args.num_envs} envs "
+              f"{b['native']:12,.0f} -> {a['native']:12,.0f} env-steps/s "
+              f"({a['native'] / b['native']:.3f}x); load {os.getloadavg()[0]:.2f}")
+    print(f"  median after/before: single env {statistics.median(ratios['single']):.3f}x, "
+          f"native vector env {statistics.median(ratios['native']):.3f}x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--num-envs", type=int, default=1024)
@@ -105,11 +145,23 @@ def main() -> None:
                              "steps per CPU-second of this process, steadier on a shared "
                              "machine")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--baseline", metavar="DIR",
+                        help="also time the single and native envs of the auv_gym package "
+                             "in DIR against this tree, interleaved (see --rounds)")
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of --baseline")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     global CLOCK
     CLOCK = CLOCKS[args.clock]
     n, sec, rep = args.num_envs, args.seconds, args.repeats
     kw = {"scheme": args.scheme}
+    if args.child:  # one tree's single and native rates, for --baseline
+        single = single_env_rate("AUVStabilize-v0", sec, rep, **kw)
+        native = vector_env_rate(gym.make_vec("AUVStabilize-v0", num_envs=n,
+                                              vectorization_mode="vector_entry_point", **kw),
+                                 sec, rep)
+        print(json.dumps({"single": single, "native": native}))
+        return
 
     single = single_env_rate("AUVStabilize-v0", sec, rep, **kw)
     pendulum = single_env_rate("Pendulum-v1", sec, rep)
@@ -159,6 +211,8 @@ def main() -> None:
     ok2 = "met" if res["target_native_50x_sync"] else "NOT met"
     print(f"  Pendulum / single = {pendulum / single:6.2f}   (target <= 3: {ok1})")
     print(f"  native / sync     = {native / sync:6.1f}   (target >= 50: {ok2})")
+    if args.baseline:
+        before_after(args)
 
 
 if __name__ == "__main__":

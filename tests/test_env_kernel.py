@@ -14,6 +14,7 @@ from auv_gym.envs.kernel import (
     SCHEME_SRA,
     advance,
     normals_per_substep,
+    pack_params,
     vehicle_arrays,
 )
 from auv_gym.integrators import em_step, sra1_step
@@ -35,9 +36,9 @@ def _run_kernel(x, tau, z, h, n_sub, scheme, g_add, g_rel, dist=None, ou=None,
     dm = np.zeros((n, 6))
     traj = np.zeros((n, n_sub + 1, 6)) if record else np.zeros((1, 1, 6))
     has_noise = bool(np.any(g_add > 0) or np.any(g_rel > 0))
-    advance(x, pose, d, tau, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
-            np.ascontiguousarray(a), np.ascontiguousarray(b), dist is not None, dm, traj,
-            record)
+    params = pack_params(h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise, a, b,
+                         dist is not None, record)
+    advance(x, pose, d, tau, z, params, dm, traj)
     return x, pose, d, dm, traj
 
 

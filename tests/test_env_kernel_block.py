@@ -12,7 +12,7 @@ import pytest
 
 from auv_gym._rng import draw_normals
 from auv_gym.envs.config import StabilizeConfig
-from auv_gym.envs.kernel import BLOCK, advance, advance_streams
+from auv_gym.envs.kernel import BLOCK, advance, advance_streams, config_params
 from auv_gym.envs.rng import ZIGGURAT_R, fill_block, fill_rows, seed_streams
 
 CONFIGS = [
@@ -29,9 +29,7 @@ def _run(cfg, x0, pose0, tau, d0, z, record):
     x, pose, d = x0.copy(), pose0.copy(), d0.copy()
     dm = np.zeros((n, 6))
     traj = np.zeros((n, cfg.substeps + 1, 6)) if record else np.zeros((1, 1, 6))
-    advance(x, pose, d, tau, z, cfg.h, cfg.substeps, cfg.array("inv_scale"), cfg.array("c"),
-            cfg.array("g_add"), cfg.array("g_rel"), cfg.scheme_id, cfg.has_noise,
-            cfg.array("ou_a"), cfg.array("ou_b"), cfg.has_disturbance, dm, traj, record)
+    advance(x, pose, d, tau, z, config_params(cfg, record), dm, traj)
     return x, pose, d, dm, traj
 
 
@@ -93,9 +91,6 @@ def test_stream_kernel_equals_z_kernel_fed_the_generators_draws():
     ref = _run(cfg, x0, pose0, tau, d0, z, True)
     x, pose, d = x0.copy(), pose0.copy(), d0.copy()
     dm, traj = np.zeros((n, 6)), np.zeros((n, cfg.substeps + 1, 6))
-    advance_streams(x, pose, d, tau, np.empty_like(z), cfg.h, cfg.substeps,
-                    cfg.array("inv_scale"), cfg.array("c"), cfg.array("g_add"),
-                    cfg.array("g_rel"), cfg.scheme_id, cfg.has_noise, cfg.array("ou_a"),
-                    cfg.array("ou_b"), True, dm, traj, True, s)
+    advance_streams(x, pose, d, tau, np.empty_like(z), config_params(cfg, True), dm, traj, s)
     for a, b in zip((x, pose, d, dm, traj), ref):
         np.testing.assert_array_equal(a, b)

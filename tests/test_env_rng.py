@@ -8,7 +8,12 @@ import pytest
 from scipy import stats
 
 from auv_gym.envs.config import StabilizeConfig
-from auv_gym.envs.kernel import advance, advance_streams, advance_streams_parallel
+from auv_gym.envs.kernel import (
+    advance,
+    advance_streams,
+    advance_streams_parallel,
+    config_params,
+)
 from auv_gym.envs.rng import ZIGGURAT_R, fill_rows, seed_streams
 
 
@@ -75,10 +80,7 @@ def test_stream_kernel_equals_z_kernel_and_parallel_equals_serial(kw):
     def run(fn, streams, z):
         x, pose, d = x0.copy(), np.tile([0, 0, 0, 1.0, 0, 0, 0], (n, 1)), d0.copy()
         dm, traj = np.zeros((n, 6)), np.zeros((n, 11, 6))
-        args = (x, pose, d, tau, z, cfg.h, cfg.substeps, cfg.array("inv_scale"),
-                cfg.array("c"), cfg.array("g_add"), cfg.array("g_rel"), cfg.scheme_id,
-                cfg.has_noise, cfg.array("ou_a"), cfg.array("ou_b"), cfg.has_disturbance,
-                dm, traj, True)
+        args = (x, pose, d, tau, z, config_params(cfg, True), dm, traj)
         if streams is None:
             fn(*args)
         else:

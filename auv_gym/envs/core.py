@@ -9,7 +9,7 @@ rewards or spaces. :meth:`reset_rows` starts episodes (the task gives the initia
 control step with the fused kernel of :mod:`auv_gym.envs.kernel` (the single env passes
 its generator's normals; the vector env's rows draw from their own streams), and
 :meth:`observe` asks the task for the observation of the true state or of the sensors'
-readings. The kernel's parameters are packed once, at construction (:attr:`kernel_args`).
+readings. The kernel's parameters are packed once, at construction (:attr:`kernel_params`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,12 @@ from numba import njit
 
 from auv_gym.dynamics import STATE_DIM, Array
 from auv_gym.envs.config import EnvConfig
-from auv_gym.envs.kernel import advance, advance_streams, advance_streams_parallel
+from auv_gym.envs.kernel import (
+    advance,
+    advance_streams,
+    advance_streams_parallel,
+    config_params,
+)
 from auv_gym.envs.kinematics import IDENTITY_QUATERNION
 from auv_gym.envs.rng import fill_rows
 from auv_gym.envs.sensing import HeldPoseSensors, HeldSensors
@@ -144,11 +149,9 @@ class BatchedVehicle:
         self.z_sensor = np.empty((n, self.n_sensor))
         self.streams = np.zeros((n, 4), dtype=np.uint64)
         self._advance_streams = advance_streams_parallel if parallel else advance_streams
-        #: the kernel's configuration arguments, packed once (see kernel.advance)
-        self.kernel_args = (cfg.h, cfg.substeps, cfg.array("inv_scale"), cfg.array("c"),
-                            cfg.array("g_add"), cfg.array("g_rel"), cfg.scheme_id,
-                            cfg.has_noise, cfg.array("ou_a"), cfg.array("ou_b"),
-                            cfg.has_disturbance)
+        #: the kernel's configuration, packed once into one float64 array
+        #: (:func:`auv_gym.envs.kernel.pack_params`): 8 arguments per kernel call, not 19
+        self.kernel_params = config_params(cfg, self.sensor_mode)
         self.act_matrix = cfg.array("act_matrix")
         self.act_diagonal = cfg.actuation.is_diagonal_wrench
         self.act_scale = np.ascontiguousarray(cfg.actuation.limits, dtype=np.float64)
@@ -200,8 +203,8 @@ class BatchedVehicle:
         else:
             z = z.reshape(self.n, -1)
             zk = z[:, :nk].reshape(self.z_shape)
-        advance(self.x, self.pose, self.dist, self.tau, zk, *self.kernel_args,
-                self.dist_mean, self.traj, self.sensor_mode)
+        advance(self.x, self.pose, self.dist, self.tau, zk, self.kernel_params,
+                self.dist_mean, self.traj)
         if self.sensor_mode:
             self._sense(z.reshape(self.n, -1)[:, nk:])
         self.steps += 1
@@ -209,8 +212,7 @@ class BatchedVehicle:
     def advance_streams(self) -> None:
         """One control step of every row, each drawing from its own stream (:attr:`streams`)."""
         self._advance_streams(self.x, self.pose, self.dist, self.tau, self.z,
-                              *self.kernel_args, self.dist_mean, self.traj, self.sensor_mode,
-                              self.streams)
+                              self.kernel_params, self.dist_mean, self.traj, self.streams)
         if self.sensor_mode:
             fill_rows(self.streams, self.z_sensor)
             self._sense(self.z_sensor)

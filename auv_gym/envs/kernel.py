@@ -70,7 +70,7 @@ def normals_per_substep(has_noise: bool, scheme: int, has_disturbance: bool) -> 
     return k
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _advance_row(
     i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
     ou_a, ou_b, has_dist, dist_mean, traj, record,
@@ -202,7 +202,7 @@ _X, _Q, _P, _R, _U, _G, _W, _DW, _K, _PHI2, _D, _DM = (0, 6, 10, 13, 16, 22, 28,
 _NVAR = 46
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _advance_block(
     i0, x, pose, dist, tau_cmd, zb, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
     ou_a, ou_b, has_dist, dist_mean, traj, record, buf,
@@ -344,6 +344,51 @@ def _advance_block(
             pose[i, 3 + j] = buf[_Q + j, l]
 
 
+# --- the configuration, packed into one float64 array (see pack_params) ---------------------
+_P_H, _P_NSUB, _P_SCHEME, _P_NOISE, _P_DIST, _P_RECORD = 0, 1, 2, 3, 4, 5
+_P_INV, _P_C, _P_GADD, _P_GREL, _P_OUA, _P_OUB = 6, 12, 15, 21, 27, 33
+N_PARAMS = 39
+
+
+def pack_params(h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise, ou_a, ou_b,
+                has_dist, record):  # type: ignore[no-untyped-def]
+    """The kernels' configuration in one float64 array (N_PARAMS,), built once per env.
+
+    h: substep length (s); n_sub: number of substeps; inv_scale: (1/m, 1/m, 1/m, 1/Ix,
+    1/Iy, 1/Iz); c: Euler coefficients (3,); g_add: additive noise intensities (6,); g_rel:
+    force-proportional coefficients (6,) (row i's diffusion diagonal is ``g_add + g_rel
+    |tau_cmd_i| inv_scale``: noise.py's two models, the force-proportional one scaling with
+    the *commanded* forces); scheme: SCHEME_EM or SCHEME_SRA; has_noise: whether z holds
+    noise columns; ou_a, ou_b: (6,) exact OU step coefficients for step h; has_dist: the
+    disturbance is on; record: store the substep states into ``traj``. The integers and
+    flags are stored as exact float64 values (n_sub < 2**53); the floats unchanged, so the
+    kernels compute the same bits as with separate arguments.
+    """
+    p = np.empty(N_PARAMS)
+    p[_P_H], p[_P_NSUB], p[_P_SCHEME] = float(h), float(int(n_sub)), float(int(scheme))
+    p[_P_NOISE], p[_P_DIST], p[_P_RECORD] = float(bool(has_noise)), float(bool(has_dist)), \
+        float(bool(record))
+    for at, v, m in ((_P_INV, inv_scale, 6), (_P_C, c, 3), (_P_GADD, g_add, 6),
+                     (_P_GREL, g_rel, 6), (_P_OUA, ou_a, 6), (_P_OUB, ou_b, 6)):
+        p[at:at + m] = np.asarray(v, dtype=np.float64).reshape(m)
+    return p
+
+
+def config_params(cfg, record):  # type: ignore[no-untyped-def]
+    """:func:`pack_params` of an :class:`auv_gym.envs.config.EnvConfig`."""
+    return pack_params(cfg.h, cfg.substeps, cfg.array("inv_scale"), cfg.array("c"),
+                       cfg.array("g_add"), cfg.array("g_rel"), cfg.scheme_id, cfg.has_noise,
+                       cfg.array("ou_a"), cfg.array("ou_b"), cfg.has_disturbance, record)
+
+
+@njit(cache=True, inline="always")
+def _unpack(p):  # pragma: no cover - compiled
+    """The arguments of :func:`_advance_row` / :func:`_advance_block` from pack_params."""
+    return (p[_P_H], np.int64(p[_P_NSUB]), p[_P_INV:_P_INV + 6], p[_P_C:_P_C + 3],
+            p[_P_GADD:_P_GADD + 6], p[_P_GREL:_P_GREL + 6], np.int64(p[_P_SCHEME]),
+            p[_P_NOISE] != 0.0, p[_P_OUA:_P_OUA + 6], p[_P_OUB:_P_OUB + 6],
+            p[_P_DIST] != 0.0, p[_P_RECORD] != 0.0)
+
 
 @njit(cache=True, inline="always")
 def _transpose_block(z, i0, zb):  # pragma: no cover - compiled
@@ -354,28 +399,22 @@ def _transpose_block(z, i0, zb):  # pragma: no cover - compiled
                 zb[s, j, l] = z[i0 + l, s, j]
 
 @njit(cache=True)
-def advance(
-    x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
-    ou_a, ou_b, has_dist, dist_mean, traj, record,
-):  # pragma: no cover - compiled
+def advance(x, pose, dist, tau_cmd, z, params, dist_mean, traj):  # pragma: no cover
     """Advance every row over one control step, in place (serial; used by the single env).
 
     Args:
         x: states (N, 6), updated.
         pose: (N, 7) = NED position (3) and quaternion w, x, y, z (4), updated.
-        dist: OU disturbance (N, 6) in N / N·m, updated (unused if not has_dist).
+        dist: OU disturbance (N, 6) in N / N·m, updated (unused without a disturbance).
         tau_cmd: commanded forces and moments (N, 6), held over the control step.
         z: standard normals (N, n_sub, k), layout in the module docstring.
-        h: substep length (s); n_sub: number of substeps.
-        inv_scale: (1/m, 1/m, 1/m, 1/Ix, 1/Iy, 1/Iz); c: Euler coefficients (3,).
-        g_add: additive noise intensities (6,); g_rel: force-proportional coefficients (6,).
-            Row i's diffusion diagonal is ``g_add + g_rel |tau_cmd_i| inv_scale`` (noise.py's
-            two models; the force-proportional one scales with the *commanded* forces).
-        scheme: SCHEME_EM or SCHEME_SRA; has_noise: whether z holds noise columns.
-        ou_a, ou_b: (6,) exact OU step coefficients for step h; has_dist: disturbance on.
+        params: the configuration packed by :func:`pack_params` (one float64 array, so a
+            call passes 8 arguments: numba's dispatcher type-checks each one, ~0.2 us).
         dist_mean: (N, 6) output, the disturbance averaged over the substeps.
         traj: (N, n_sub + 1, 6) output of the states at the substep boundaries, if record.
     """
+    (h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise, ou_a, ou_b, has_dist,
+     record) = _unpack(params)
     n = x.shape[0]
     nb = n // BLOCK
     zb = np.empty((n_sub, z.shape[2], BLOCK))
@@ -391,10 +430,8 @@ def advance(
 
 
 @njit(cache=True)
-def advance_streams(
-    x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
-    ou_a, ou_b, has_dist, dist_mean, traj, record, streams,
-):  # pragma: no cover - compiled
+def advance_streams(x, pose, dist, tau_cmd, z, params, dist_mean, traj,
+                    streams):  # pragma: no cover - compiled
     """:func:`advance`, each row first drawing its normals from its own random stream.
 
     Used by the vector env: ``streams`` (N, 4) uint64 are the per-row xoshiro256++ states
@@ -405,6 +442,8 @@ def advance_streams(
     (:func:`~auv_gym.envs.rng.fill_block`) that stays in cache, and its normals are not
     kept (writing them back to ``z`` cost ~15% of a step at 1,024 rows).
     """
+    (h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise, ou_a, ou_b, has_dist,
+     record) = _unpack(params)
     n = x.shape[0]
     nb = n // BLOCK
     zb = np.empty((n_sub, z.shape[2], BLOCK))
@@ -422,16 +461,16 @@ def advance_streams(
 
 
 @njit(cache=True, parallel=True)
-def advance_streams_parallel(
-    x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
-    ou_a, ou_b, has_dist, dist_mean, traj, record, streams,
-):  # pragma: no cover - compiled
+def advance_streams_parallel(x, pose, dist, tau_cmd, z, params, dist_mean, traj,
+                             streams):  # pragma: no cover - compiled
     """:func:`advance_streams` with rows in parallel threads (numba ``prange``).
 
     Bitwise equal to the serial version (rows are independent); worth it only on cores
     that are otherwise idle: under contention the thread pool's synchronization costs
     more than it saves.
     """
+    (h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise, ou_a, ou_b, has_dist,
+     record) = _unpack(params)
     n = x.shape[0]
     nb = n // BLOCK
     for b in prange(nb):

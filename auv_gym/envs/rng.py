@@ -35,7 +35,7 @@ def seed_streams(rng: np.random.Generator, rows: int) -> np.ndarray:
     return s
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def fill_row(state, i, out):  # pragma: no cover - compiled
     """Fill the 2-D array out with standard normals from stream i of state (N, 4), updated."""
     s0, s1, s2, s3 = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
@@ -52,7 +52,7 @@ def fill_rows(state, out):  # pragma: no cover - compiled
         fill_row(state, i, out[i].reshape(-1, out[i].shape[-1]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def fill_block(state, i0, zb, st):  # pragma: no cover - compiled
     """Fill zb (A, B, L) with normals of streams i0, ..., i0 + L - 1: ``zb[a, b, l]`` gets
     stream i0 + l's normals in the order of :func:`fill_row` into a (A, B) array.
