@@ -424,12 +424,17 @@ def draw_lanes_bm(states: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.floa
 
 
 @njit(cache=True)
-def draw_raw(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.uint64]:
-    """``n`` raw xoshiro256++ outputs; ``state`` advances (for testing the generator)."""
+def draw_raw(state: npt.NDArray[np.uint64], n: int,
+             starstar: bool = False) -> npt.NDArray[np.uint64]:
+    """``n`` raw outputs of xoshiro256++ (or, ``starstar``, of xoshiro256**, the previous
+    generator); ``state`` advances (for testing the generators against their C code)."""
     s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
     out = np.empty(n, dtype=np.uint64)
     for i in range(n):
-        out[i], s0, s1, s2, s3 = next_pp(s0, s1, s2, s3)
+        if starstar:
+            out[i], s0, s1, s2, s3 = next_ss(s0, s1, s2, s3)
+        else:
+            out[i], s0, s1, s2, s3 = next_pp(s0, s1, s2, s3)
     state[0], state[1], state[2], state[3] = s0, s1, s2, s3
     return out
 
@@ -454,16 +459,5 @@ def draw_normals_starstar(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[
     out = np.empty(n)
     for i in range(n):
         out[i], s0, s1, s2, s3 = normal_ss(s0, s1, s2, s3)
-    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
-    return out
-
-
-@njit(cache=True)
-def draw_raw_starstar(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.uint64]:
-    """``n`` raw xoshiro256** outputs (the previous generator, for its reference test)."""
-    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
-    out = np.empty(n, dtype=np.uint64)
-    for i in range(n):
-        out[i], s0, s1, s2, s3 = next_ss(s0, s1, s2, s3)
     state[0], state[1], state[2], state[3] = s0, s1, s2, s3
     return out

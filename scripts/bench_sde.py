@@ -141,36 +141,35 @@ def _per_chunk_starstar(states, fills):  # type: ignore[no-untyped-def]
     return acc.sum()
 
 
-@njit(parallel=True, cache=True)
-def _per_chunk_columns(states, fills):  # type: ignore[no-untyped-def]
-    """The kernels' generator: streams of 64 paths, stream by stream (fill_columns)."""
-    acc = np.zeros(states.shape[0])
-    for b in prange(states.shape[0]):
-        st = states[b].copy()
-        buf = np.empty((FILL // st.shape[1], st.shape[1]))
-        for _ in range(fills):
-            _rng.fill_columns(st, buf, 0, buf.shape[0])
-            acc[b] += buf[0, 0]
-    return acc.sum()
+def _per_chunk_lanes(fill):  # type: ignore[no-untyped-def]
+    """A parallel loop over 64 work items, each filling (FILL // L, L) normals of its L
+    streams (4, L) with ``fill`` (an ``_rng`` fill: ``fill_columns`` or
+    ``fill_lanes_bm``), ``fills`` times."""
+
+    @njit(parallel=True, error_model="numpy")
+    def run(states, fills):  # type: ignore[no-untyped-def]
+        acc = np.zeros(states.shape[0])
+        for b in prange(states.shape[0]):
+            st = states[b].copy()
+            buf = np.empty((FILL // st.shape[1], st.shape[1]))
+            for _ in range(fills):
+                fill(st, buf, 0, buf.shape[0])
+                acc[b] += buf[0, 0]
+        return acc.sum()
+
+    return run
 
 
-@njit(parallel=True, cache=True, error_model="numpy")
-def _per_chunk_bm(states, fills):  # type: ignore[no-untyped-def]
-    """xoshiro256++ + Box–Muller across 64 SIMD lanes (fill_lanes_bm)."""
-    acc = np.zeros(states.shape[0])
-    for b in prange(states.shape[0]):
-        st = states[b].copy()
-        buf = np.empty((FILL // st.shape[1], st.shape[1]))
-        for _ in range(fills):
-            _rng.fill_lanes_bm(st, buf, 0, buf.shape[0])
-            acc[b] += buf[0, 0]
-    return acc.sum()
+#: the kernels' generator: streams of 64 paths, stream by stream
+_per_chunk_columns = _per_chunk_lanes(_rng.fill_columns)
+#: xoshiro256++ + Box–Muller across 64 SIMD lanes
+_per_chunk_bm = _per_chunk_lanes(_rng.fill_lanes_bm)
 
 
 def generator_costs(total: int, repeat: int) -> dict[str, float]:
     """ns per normal (wall, all numba threads) of the three generators, best of repeat,
     interleaved; 64 parallel work items as the kernel's chunks."""
-    lanes = _kernels.LANES
+    lanes = 64
     ss = stream_states(7, 64)
     cols = np.ascontiguousarray(stream_states(7, 64 * lanes).reshape(64, lanes, 4)
                                 .transpose(0, 2, 1))

@@ -55,7 +55,7 @@ def test_xoshiro_generators_match_reference_code() -> None:
     seed = np.random.SeedSequence(7).generate_state(4, np.uint64)
     ref = [int(v) for v in seed]
     assert [int(v) for v in _rng.draw_raw(seed.copy(), 50)] == _plusplus(ref, 50)
-    assert [int(v) for v in _rng.draw_raw_starstar(seed.copy(), 50)] == _starstar(ref, 50)
+    assert [int(v) for v in _rng.draw_raw(seed.copy(), 50, True)] == _starstar(ref, 50)
 
 
 def test_ziggurat_tables_match_numpy_constants() -> None:
