@@ -19,19 +19,20 @@ allocations inside the kernel are not traced, they are O(T) per chunk), and the
 process's maximum resident set size at the end (resource.getrusage).
 
 Then, at 10⁵ paths, the random numbers alone: the RNG-limited ceiling of each scheme
-(the kernel's own parallel loop, chunks, lanes, step blocks and generator, drawing exactly
-the normals the scheme needs, 6 or 12 per path-step, with no arithmetic on them:
-``auv_gym._kernels.draw_only``) and each fast scheme's rate as a fraction of it; and the
+(the kernel's own parallel loop, chunks, path after path and generator, drawing exactly
+the normals the scheme needs, 6 or 12 per path-step, and summing them, with no other
+arithmetic: ``auv_gym._kernels.draw_only``) and each fast scheme's rate as a fraction of
+it, the two timed interleaved (best of max(3, repeat) rounds each); and the
 cost of one normal on all numba threads for three generators drawn the same way (chunks
 in parallel, 1,152 normals per fill): the kernels' xoshiro256++ + ziggurat (one stream per
 path, stream by stream), the previous xoshiro256** + ziggurat (one stream per chunk, the
 generator before this change), and xoshiro256++ + Box–Muller drawn across SIMD lanes
 (``auv_gym._rng.fill_lanes_bm``, the vectorized alternative).
 
-``--baseline DIR`` also times the fast EM and SRA1 paths of another tree (e.g. ``DIR`` =
-``git archive <commit> auv_gym | tar -x -C DIR``) in a subprocess, interleaved with this
-tree's rounds, so before and after are measured side by side in one run. The load average
-is printed at the start and at the end (the machine may be shared).
+``--baseline DIR`` also times the fast EM and SRA1 paths (per CPU-second) of another
+tree (e.g. ``DIR`` = ``git archive <commit> auv_gym | tar -x -C DIR``) in a subprocess,
+interleaved with this tree's rounds, so before and after are measured side by side in one
+run. The load average is printed at the start and at the end (the machine may be shared).
 
 Targets (from the project's issues): fast EM >= 6x the numpy EM loop, fast SRA1 >= 3x;
 EM and SRA1 >= 85% of their RNG-limited ceiling.
@@ -188,17 +189,24 @@ def generator_costs(total: int, repeat: int) -> dict[str, float]:
     return {k: v / (64 * FILL * fills) * 1e9 for k, v in best.items()}
 
 
-def ceiling(n: int, steps: int, per_step: int, repeat: int) -> tuple[float, float]:
-    """(path-steps/s, path-steps per CPU-s) of the kernel's parallel loop drawing only the
-    normals, best of repeat (the states drawn as simulate draws them, inside the timing)."""
+def ceiling(n: int, steps: int, scheme: str, per_step: int,
+            repeat: int) -> tuple[float, float, float, float]:
+    """(ceiling path-steps/s, its per CPU-s, kernel path-steps/s, its per CPU-s): the
+    kernel's parallel loop drawing only the normals (the states drawn as simulate draws
+    them, inside the timing) and the fast scheme itself, interleaved round by round (so
+    a burst of load hits both alike), best of repeat each."""
     _kernels.draw_only(stream_states(1, 256), NUMBA_CHUNK, 256, 4, per_step)
-    best, best_cpu = np.inf, np.inf
+    best = [np.inf] * 4
     for _ in range(repeat):
-        c0, t0 = time.process_time(), time.perf_counter()
-        _kernels.draw_only(stream_states(1, n), NUMBA_CHUNK, n, steps, per_step)
-        best = min(best, time.perf_counter() - t0)
-        best_cpu = min(best_cpu, time.process_time() - c0)
-    return n * steps / best, n * steps / best_cpu
+        for i, fn in ((0, lambda: _kernels.draw_only(stream_states(1, n), NUMBA_CHUNK, n,
+                                                     steps, per_step)),
+                      (2, lambda: fast(scheme)(n, steps))):
+            c0, t0 = time.process_time(), time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t0)
+            best[i + 1] = min(best[i + 1], time.process_time() - c0)
+    cap, cap_cpu, rate, rate_cpu = (n * steps / b for b in best)
+    return cap, cap_cpu, rate, rate_cpu
 
 
 _BASELINE = """
@@ -212,16 +220,17 @@ out = {}
 for scheme in ("em", "sra"):
     simulate(PAPER_VEHICLE, PAPER_HIGH, PAPER_X0, np.zeros(6), [0.1], 256, dt=0.01,
              scheme=scheme, seed=1, backend="numba")
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     simulate(PAPER_VEHICLE, PAPER_HIGH, PAPER_X0, np.zeros(6), [steps * 0.01], n, dt=0.01,
              scheme=scheme, seed=1, backend="numba")
-    out[scheme] = n * steps / (time.perf_counter() - t0)
+    out[scheme] = n * steps / (time.process_time() - t0)
 print(json.dumps(out))
 """
 
 
 def baseline_rates(tree: str, n: int, steps: int) -> dict[str, float]:
-    """Fast EM / SRA1 path-steps/s of the package in ``tree`` (a subprocess, warm)."""
+    """Fast EM / SRA1 path-steps per CPU-s of the package in ``tree`` (a subprocess,
+    warm)."""
     env = {**os.environ, "PYTHONPATH": os.path.abspath(tree)}
     res = subprocess.run([sys.executable, "-c", _BASELINE, str(n), str(steps)], env=env,
                          capture_output=True, text=True, check=True)
@@ -235,11 +244,12 @@ def load() -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="10x fewer steps, one repeat")
-    ap.add_argument("--repeat", type=int, default=3, help="runs per figure (best kept)")
+    ap.add_argument("--repeat", type=int, default=None,
+                    help="runs per figure, best kept (default 3; 1 with --quick)")
     ap.add_argument("--baseline", metavar="DIR", help="also time this tree's fast paths "
                     "(a directory holding an auv_gym package), interleaved")
     args = ap.parse_args(argv)
-    repeat = 1 if args.quick else max(1, args.repeat)
+    repeat = max(1, args.repeat) if args.repeat else (1 if args.quick else 3)
     path_steps = 2_000_000 if args.quick else 10_000_000
 
     t0 = time.perf_counter()
@@ -263,8 +273,6 @@ def main(argv: list[str] | None = None) -> int:
         steps = max(10, path_steps // n)
         results = measure(methods, n, steps, repeat)
         base = results[0][0]
-        base100k = base
-        cores100k = {name: cores for (name, _), (_, cores, _) in zip(methods, results)}
         for (name, _), (rate, cores, peak) in zip(methods, results):
             ratios[(n, name)] = rate / base
             print(f"{n:>7} {steps:>6}  {name:<20} {rate:>13.3e} {rate / base:>10.2f}x "
@@ -282,28 +290,26 @@ def main(argv: list[str] | None = None) -> int:
     n = 100_000
     steps = max(10, path_steps // n)
     print(f"\nRNG-limited ceiling at {n} paths x {steps} steps (the kernel's loop drawing "
-          "only the normals), best of", repeat)
-    for name, per in (("fast EM (numba)", 6), ("fast SRA1 (numba)", 12)):
-        cap, cap_cpu = ceiling(n, steps, per, repeat)
-        rate = ratios[(n, name)] * base100k
-        rate_cpu = rate / cores100k[name]
+          "only the normals; the kernel timed interleaved with it), best of", max(repeat, 3))
+    for name, sch, per in (("fast EM (numba)", "em", 6), ("fast SRA1 (numba)", "sra", 12)):
+        cap, cap_cpu, rate, rate_cpu = ceiling(n, steps, sch, per, max(repeat, 3))
         print(f"  {name:<18} ceiling {cap:.3e} path-steps/s ({per} normals/step), "
-              f"{cap_cpu:.3e} per CPU-s; kernel {rate / cap:.0%} of it by wall clock, "
-              f"{rate_cpu / cap_cpu:.0%} per CPU-s (target >= 85%, judged per CPU-s, "
-              f"the steadier figure on a shared machine: "
-              f"{'met' if rate_cpu / cap_cpu >= 0.85 else 'NOT met'})")
+              f"{cap_cpu:.3e} per CPU-s; kernel {rate:.3e}, {rate_cpu:.3e} per CPU-s: "
+              f"{rate / cap:.0%} of the ceiling by wall clock, {rate_cpu / cap_cpu:.0%} per "
+              f"CPU-s (target >= 85%, judged per CPU-s, the steadier figure on a shared "
+              f"machine: {'met' if rate_cpu / cap_cpu >= 0.85 else 'NOT met'})")
     print("\nns per normal, all numba threads, best of", repeat)
     costs = generator_costs(4 * path_steps, repeat)
     ref = costs["xoshiro256** + ziggurat, per chunk (before)"]
     for name, ns in costs.items():
         print(f"  {name:<46} {ns:6.3f} ns  ({ref / ns:.2f}x the previous generator)")
     if args.baseline:
-        print(f"\nbefore/after at {n} paths x {steps} steps, interleaved, best of {repeat}: "
-              f"baseline = {args.baseline}")
+        print(f"\nbefore/after at {n} paths x {steps} steps, path-steps per CPU-s, "
+              f"interleaved, best of {repeat}: baseline = {args.baseline}")
         best = {"before": {"em": 0.0, "sra": 0.0}, "after": {"em": 0.0, "sra": 0.0}}
         for _ in range(repeat):
             b = baseline_rates(args.baseline, n, steps)
-            a = {sch: n * steps / _timed(fast(sch), n, steps) for sch in ("em", "sra")}
+            a = {sch: n * steps / _cpu_timed(fast(sch), n, steps) for sch in ("em", "sra")}
             for k, v in (("before", b), ("after", a)):
                 for sch in ("em", "sra"):
                     best[k][sch] = max(best[k][sch], v[sch])
@@ -315,10 +321,11 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _timed(fn: Callable[[int, int], object], n: int, steps: int) -> float:
-    t0 = time.perf_counter()
+def _cpu_timed(fn: Callable[[int, int], object], n: int, steps: int) -> float:
+    """CPU seconds of this process (all its threads) for fn(n, steps)."""
+    t0 = time.process_time()
     fn(n, steps)
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 if __name__ == "__main__":
