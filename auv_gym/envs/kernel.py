@@ -75,7 +75,8 @@ def _advance_row(
     i, x, pose, dist, tau_cmd, z, h, n_sub, inv_scale, c, g_add, g_rel, scheme, has_noise,
     ou_a, ou_b, has_dist, dist_mean, traj, record,
 ):  # pragma: no cover - compiled
-    """Advance row i over one control step, in place (the arguments: see :func:`advance`)."""
+    """Advance row i over one control step, in place (the arguments: see :func:`advance`
+    and :func:`pack_params`)."""
     sqrt_h = math.sqrt(h)
     sra = scheme == SCHEME_SRA
     col_eta = 0
