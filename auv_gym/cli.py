@@ -146,8 +146,9 @@ def model_from_args(args: argparse.Namespace) -> dict[str, Any]:
         vals[dest] = parse(v) if isinstance(v, str) else v
     try:
         params = VehicleParams(vals["mass"], *vals["inertia"])
-    except ValueError as e:
-        raise UsageError(f"--inertia: {e}") from None
+    except ValueError as e:  # the triangle inequality, or a reciprocal that overflows
+        opt = "--mass" if str(e).startswith("mass") else "--inertia"
+        raise UsageError(f"{opt}: {e}") from None
     return {"params": params, "x0": np.array(vals["x0"], dtype=np.float64),
             "tau": np.array(vals["force"], dtype=np.float64), "noise": vals["gamma"]}
 

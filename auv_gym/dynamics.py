@@ -10,6 +10,8 @@ The module knows nothing of noise, integrators, rewards or spaces.
 
 from __future__ import annotations
 
+import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +29,13 @@ INPUT_UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
 
 
 def _finite_positive(name: str, value: float) -> float:
-    return positive(name, value)
+    """``value`` > 0 and finite, with a finite reciprocal (eq. 2 divides by it: a subnormal
+    mass such as 2.2e-309 would make 1/m overflow to inf)."""
+    v = positive(name, value)
+    if not math.isfinite(1.0 / v):
+        raise ValueError(f"{name} must be at least {1 / sys.float_info.max:.3g} "
+                         f"(its reciprocal overflows), got {value!r}")
+    return v
 
 
 @dataclass(frozen=True)

@@ -136,3 +136,15 @@ def test_a_dash_dash_value_is_a_usage_error(capsys: pytest.CaptureFixture[str],
 ])
 def test_extreme_times(capsys: pytest.CaptureFixture[str], argv: list[str]) -> None:
     _check(capsys, argv)
+
+
+@pytest.mark.parametrize("argv, option", [  # found by the fuzzer: 1/m overflowed to inf
+    (["simulate", "--paths=3", "--times=0,1", "--mass=2.2e-309"], "--mass"),
+    (["predict", "--times=1", "--inertia=1e-310,1e-310,1e-310"], "--inertia"),
+])
+def test_a_subnormal_mass_or_inertia_is_a_usage_error(
+        capsys: pytest.CaptureFixture[str], argv: list[str], option: str) -> None:
+    assert cli.main(argv) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith(f"error: {option}: ") and "reciprocal" in err
+    assert len(err.strip().splitlines()) == 1
