@@ -34,6 +34,7 @@ separate runs (e.g. the slow MPC cells run in a second process) into one table.
 Usage:
     .venv/bin/python scripts/suite_table.py [--episodes 100] [--seed 0] [--out DIR]
         [--lqg-episodes 100] [--lqg-actuations wrench[,thrusters]] [--no-recordings]
+        [--max-steps N]
         [--tasks ID,..] [--controllers NAME,..] [--actuations NAME,..] [--obs all|state|sensors]
     .venv/bin/python scripts/suite_table.py --merge A/suite.json B/suite.json [--out DIR]
 """
@@ -112,11 +113,16 @@ def paired_comparisons(rows: list[dict[str, Any]]) -> None:
             r["tie_with_best"] = bool(lo <= 0.0 <= hi)
 
 
+def _steps_kw(max_steps: int | None) -> dict[str, int]:
+    return {} if max_steps is None else {"max_episode_steps": max_steps}
+
+
 def run_vector(env_id: str, actuation: str, name: str, episodes: int,
-               seed: int) -> dict[str, Any]:
-    """One cell on the native vector env's rows (episode = a row until its first end)."""
+               seed: int, max_steps: int | None = None) -> dict[str, Any]:
+    """One cell on the native vector env's rows (episode = a row until its first end;
+    ``max_steps`` shortens the episodes, default the task's 300)."""
     venv = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
-                        actuation=actuation)
+                        actuation=actuation, **_steps_kw(max_steps))
     try:
         ctrl = make_controller(name, venv)
     except ValueError:
@@ -151,8 +157,8 @@ def run_vector(env_id: str, actuation: str, name: str, episodes: int,
 
 
 def run_single(env_id: str, actuation: str, name: str, episodes: int, seed: int,
-               obs_mode: str) -> dict[str, Any]:
-    env = gym.make(env_id, actuation=actuation, obs_mode=obs_mode)
+               obs_mode: str, max_steps: int | None = None) -> dict[str, Any]:
+    env = gym.make(env_id, actuation=actuation, obs_mode=obs_mode, **_steps_kw(max_steps))
     res = evaluate_policy(env, make_controller(name, env), episodes, seed, policy_name=name,
                           episode_returns=True)
     env.close()
@@ -350,6 +356,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="comma-separated actuations with an LQG cell (default wrench; "
                          "an EKF step costs ~3 ms, so LQG cells are the slow ones)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--max-steps", type=int, default=None,
+                    help="shorter episodes (default: the tasks' 300 steps); for smoke runs, "
+                         "not the table")
     ap.add_argument("--out", default="results/suite")
     ap.add_argument("--no-recordings", action="store_true")
     ap.add_argument("--tasks", default="", help="comma-separated task ids (default: all)")
@@ -377,6 +386,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{list(TASKS)}, controllers: {list(CONTROLLERS)}, actuations: "
               f"{list(ACTUATIONS)}", file=sys.stderr)
         return 2
+    if args.max_steps is not None and args.max_steps < 1:
+        print("error: --max-steps must be >= 1", file=sys.stderr)
+        return 2
     if args.episodes < 2 or (args.lqg_episodes and args.lqg_episodes < 2):
         print("error: --episodes / --lqg-episodes must be >= 2 (or 0 for no LQG)",
               file=sys.stderr)
@@ -395,9 +407,11 @@ def main(argv: list[str] | None = None) -> int:
                                "obs": obs}
         try:
             if obs == "state":
-                row.update(run_vector(env_id, act, ctl, args.episodes, args.seed))
+                row.update(run_vector(env_id, act, ctl, args.episodes, args.seed,
+                                      args.max_steps))
             else:
-                row.update(run_single(env_id, act, ctl, args.lqg_episodes, args.seed, obs))
+                row.update(run_single(env_id, act, ctl, args.lqg_episodes, args.seed, obs,
+                                      args.max_steps))
         except ValueError as e:
             row["error"] = str(e)
         rows.append(row)
@@ -419,6 +433,7 @@ def main(argv: list[str] | None = None) -> int:
               f"load average {load:.1f}. Command: `.venv/bin/python scripts/suite_table.py "
               f"--episodes {args.episodes} --lqg-episodes {args.lqg_episodes} --seed "
               f"{args.seed} --lqg-actuations {args.lqg_actuations}"
+              + (f" --max-steps {args.max_steps}" if args.max_steps else "")
               + (f" --tasks {args.tasks}" if args.tasks else "")
               + (f" --controllers {args.controllers}" if args.controllers else "")
               + (f" --actuations {args.actuations}" if args.actuations else "")

@@ -333,16 +333,28 @@ def test_evaluate_command_runs_a_new_task_with_auv_gym_prefix(capsys):
     assert rc == 0 and out["episodes"] == 2 and out["failure_rate"] == 0.0
 
 
-@pytest.mark.slow
-def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
-    out = tmp_path / "suite"
-    proc = subprocess.run(
-        [sys.executable, "scripts/suite_table.py", "--episodes", "2", "--lqg-episodes", "0",
-         "--controllers", "zero,lqr,fl,torpedo", "--no-recordings", "--out", str(out)],
-        capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+@pytest.fixture(scope="module")
+def suite_table():
+    """scripts/suite_table.py as a module (its main(argv) runs in this process)."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "suite_table.py"
+    spec = importlib.util.spec_from_file_location("suite_table", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_suite_table_script_writes_markdown_json_and_plot(tmp_path, suite_table, capsys):
+    """Every task × actuation × controller cell (short episodes: the table's structure,
+    the paired comparisons and --merge are what is checked here)."""
     import json
 
+    out = tmp_path / "suite"
+    rc = suite_table.main(["--episodes", "2", "--lqg-episodes", "0", "--max-steps", "20",
+                           "--controllers", "zero,lqr,fl,torpedo", "--no-recordings",
+                           "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err[-2000:]
     cells = json.loads((out / "suite.json").read_text())["cells"]
     assert {c["task"] for c in cells} == set(TASK_IDS)
     torpedo_lqr = [c for c in cells if c["actuation"] == "torpedo" and c["controller"] == "lqr"]
@@ -351,6 +363,7 @@ def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
     assert all(c["episodes"] == 2 and c["ci95"][0] <= c["mean_return"] <= c["ci95"][1]
                for c in ok)
     assert "| AUVTrack-v0 | torpedo | torpedo | state |" in (out / "suite.md").read_text()
+    assert "--max-steps 20" in json.loads((out / "suite.json").read_text())["header"]
     assert (out / "suite.png").read_bytes()[:4] == b"\x89PNG"
     # paired comparisons: within a group, the best cell and each other's mean difference
     # from it, which is the difference of the two cells' mean returns (same episodes)
@@ -362,20 +375,18 @@ def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
         if not c["best"]:
             assert c["delta_vs_best"][0] == pytest.approx(
                 c["mean_return"] - best["mean_return"], rel=1e-9, abs=1e-9)
+    assert suite_table.main(["--max-steps", "0", "--out", str(tmp_path / "x")]) == 2
     if importlib.util.find_spec("osqp") is None:
         return
     # the MPC cells run apart and merged in, as the README's table is made
     out_b, merged = tmp_path / "mpc", tmp_path / "merged"
-    proc = subprocess.run(
-        [sys.executable, "scripts/suite_table.py", "--episodes", "2", "--lqg-episodes", "0",
-         "--tasks", "AUVStabilize-v0", "--controllers", "mpc", "--no-recordings",
-         "--out", str(out_b)], capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    proc = subprocess.run(
-        [sys.executable, "scripts/suite_table.py", "--merge", str(out / "suite.json"),
-         str(out_b / "suite.json"), "--no-recordings", "--out", str(merged)],
-        capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    rc = suite_table.main(["--episodes", "2", "--lqg-episodes", "0", "--max-steps", "5",
+                           "--tasks", "AUVStabilize-v0", "--controllers", "mpc",
+                           "--no-recordings", "--out", str(out_b)])
+    assert rc == 0, capsys.readouterr().err[-2000:]
+    rc = suite_table.main(["--merge", str(out / "suite.json"), str(out_b / "suite.json"),
+                           "--no-recordings", "--out", str(merged)])
+    assert rc == 0, capsys.readouterr().err[-2000:]
     md = (merged / "suite.md").read_text()
     assert "| AUVStabilize-v0 | torpedo | mpc | state |" in md and "MPC solve time" in md
     rows = json.loads((merged / "suite.json").read_text())["cells"]

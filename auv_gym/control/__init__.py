@@ -33,10 +33,15 @@ vanishes at rest); for the pose tasks ``s = (e, θ, v, ω)`` and A holds the kin
   steer the body x-axis onto the velocity to remove (v × ω rotates sway/heave velocity
   into surge), brake with the surge thrust as the two align; for pose tasks the same law
   on the velocity error toward a line-of-sight desired velocity.
-- **LQG.** ``obs_mode="sensors"``: the project's continuous-discrete EKF
-  (:class:`auv_gym.estimators.ContinuousDiscreteEKF`, eq. 5a/5b predict, DVL/gyro
-  updates) estimates the body velocities from the held readings; its mean replaces the
-  readings in ``s`` and the LQR gain acts on it.
+- **LQG.** ``obs_mode="sensors"``: a filter of the whole state the LQR feeds back, and
+  the LQR gain on its estimate. AUVStabilize (s = the body velocities): the project's
+  continuous-discrete EKF (:class:`auv_gym.estimators.ContinuousDiscreteEKF`, eq. 5a/5b
+  predict, DVL/gyro updates). Pose tasks: the multiplicative EKF of
+  :mod:`auv_gym.control.pose_filter` (position, attitude, velocities and the OU current;
+  ``ṗ = R(q) v``, ``q̇ = ½ q ⊗ ω``; DVL, gyro, position fix, depth and AHRS updates, each
+  at its own rate), the error state ``s`` computed from its estimate by the task.
+  ``LQGController.from_env(env, pose_filter=False)`` keeps the earlier velocity-only
+  filter (raw pose readings) for comparison.
 - **MPC.** :class:`auv_gym.control.mpc.MPCController` (the ``mpc`` extra, OSQP): nonlinear
   model-predictive control over eq. 2 and the pose kinematics with the actuator box as
   constraints, by real-time Gauss–Newton iterations, batched over rows; with a Riccati
@@ -371,46 +376,90 @@ class TorpedoController(Controller):
 
 
 class LQGController(Controller):
-    """LQR on the EKF's estimate (``obs_mode="sensors"``): see the module docstring.
+    """LQR on a filter's estimate (``obs_mode="sensors"``): see the module docstring.
 
-    The EKF (:class:`auv_gym.estimators.ContinuousDiscreteEKF`, second order) starts at
-    the first held readings with the sensors' variances, predicts each control step
-    under the wrench the controller commanded, and updates with every fresh DVL and gyro
-    reading (taken at the end of the step with the default rates). Its mean replaces the
-    readings' velocities in the error state ``s``; the LQR gain then acts on it.
+    AUVStabilize (state = the body velocities): the project's EKF
+    (:class:`auv_gym.estimators.ContinuousDiscreteEKF`, second order) starts at the first
+    held readings with the sensors' variances, predicts each control step under the
+    wrench the controller commanded, and updates with every fresh DVL and gyro reading
+    (taken at the end of the step with the default rates); its mean replaces the readings.
+
+    Pose tasks (AUVStationKeep, AUVTrack; the LQR feeds back position, attitude and
+    velocities): by default (``pose_filter=True``) the multiplicative EKF of
+    :class:`auv_gym.control.pose_filter.PoseFilter` estimates the pose, the velocities and
+    the OU current from every sensor (DVL, gyro, position fix, depth, AHRS, each as its
+    reading arrives), and the task's own error state (:meth:`Task.observe`) of the
+    estimate feeds the LQR. ``pose_filter=False`` keeps the velocity-only EKF above with
+    the raw pose readings (the previous, half LQG; for comparison).
+
+    Attributes (pose filter): ``filter``, the :class:`PoseFilter` of the current episode.
     """
 
     name = "lqg"
 
-    def __init__(self, cfg: Any, lqr: LQRController) -> None:
-        from auv_gym.estimators import ContinuousDiscreteEKF
-
+    def __init__(self, cfg: Any, lqr: LQRController, pose_filter: bool = True) -> None:
         self.cfg = cfg
         self.lqr = lqr
         self.sensors = cfg.sensors.sensors
-        self.ekf = ContinuousDiscreteEKF(cfg.vehicle, cfg.noise, np.zeros(STATE_DIM))
+        self.pose_filter = bool(pose_filter) and cfg.task.uses_pose
         self._step = 0
         self._tau = np.zeros(STATE_DIM)
+        if self.pose_filter:
+            from auv_gym.control.pose_filter import PoseFilter
+
+            self.filter = PoseFilter(cfg)
+        else:
+            from auv_gym.estimators import ContinuousDiscreteEKF
+
+            self.ekf = ContinuousDiscreteEKF(cfg.vehicle, cfg.noise, np.zeros(STATE_DIM))
 
     @classmethod
-    def from_env(cls, env: Any) -> LQGController:
+    def from_env(cls, env: Any, pose_filter: bool = True) -> LQGController:
         cfg = _config(env)
         if cfg.obs_mode != "sensors":
             raise ValueError("lqg needs obs_mode='sensors' (with the true state there is "
                              "nothing to estimate: use lqr)")
-        return cls(cfg, LQRController.from_env(env))
+        return cls(cfg, LQRController.from_env(env), pose_filter=pose_filter)
 
     def reset(self) -> None:
         self._step = 0
 
-    def select_action(self, obs: npt.ArrayLike, info: dict[str, Any] | None = None) -> Array:
-        from auv_gym.noise import diffusion_cov
-
+    def _check(self, obs: npt.ArrayLike) -> Array:
         cfg = self.cfg
         o = np.asarray(obs, dtype=np.float64)
         if o.ndim != 1 or o.shape[0] != cfg.obs_dim:
             raise ValueError(f"lqg acts on one sensor observation of shape ({cfg.obs_dim},), "
                              f"got {o.shape}")
+        return o
+
+    def select_action(self, obs: npt.ArrayLike, info: dict[str, Any] | None = None) -> Array:
+        o = self._check(obs)
+        a = self._pose_action(o, info) if self.pose_filter else self._velocity_action(o, info)
+        self._tau = self.cfg.actuation.wrench(a.astype(np.float64))
+        self._step += 1
+        return a
+
+    def _pose_action(self, o: Array, info: dict[str, Any] | None) -> Array:
+        cfg, task, f = self.cfg, self.cfg.task, self.filter
+        nt = cfg.task_obs_dim
+        t = np.array([self._step * cfg.control_dt])
+        # the held readings, read back from the observation (its inverse, Task doc)
+        x_read, pose_read = task.physical_from_obs(o[:nt], t if task.uses_time else None)
+        x_read, pose_read = x_read[0], pose_read[0]
+        fresh_x = o[nt:nt + STATE_DIM] > 0.5
+        fresh_pose = o[nt + STATE_DIM:nt + STATE_DIM + 3] > 0.5
+        if self._step == 0:
+            f.reset(x_read, pose_read[:3], pose_read[3:])
+        else:
+            f.predict(self._tau)
+            f.update(x_read, fresh_x, pose_read[:3], pose_read[3:], fresh_pose)
+        s = task.observe(f.x[None], f.pose()[None], t if task.uses_time else None)[0]
+        return self.lqr.select_action(s, info)
+
+    def _velocity_action(self, o: Array, info: dict[str, Any] | None) -> Array:
+        from auv_gym.noise import diffusion_cov
+
+        cfg = self.cfg
         readings = cfg.task.velocity_from_obs(o[:cfg.task_obs_dim])
         fresh = o[cfg.task_obs_dim:cfg.task_obs_dim + STATE_DIM] > 0.5
         ekf = self.ekf
@@ -435,10 +484,7 @@ class LQGController(Controller):
             s_obs[6:12] += corr
         else:
             s_obs[:STATE_DIM] += corr
-        a = self.lqr.select_action(s_obs[:max(n, cfg.task_obs_dim)], info)
-        self._tau = cfg.actuation.wrench(a.astype(np.float64))
-        self._step += 1
-        return a
+        return self.lqr.select_action(s_obs[:max(n, cfg.task_obs_dim)], info)
 
 
 from auv_gym.control.mpc import MPCController  # noqa: E402  (needs the classes above)
@@ -460,7 +506,8 @@ CONTROLLER_HELP: dict[str, str] = {
            "is not controllable)",
     "fl": "feedback linearization + LQR (needs a force on every axis)",
     "torpedo": "nonlinear align-and-brake / line-of-sight law (actuation torpedo only)",
-    "lqg": "EKF (auv_gym.estimators) + LQR (obs sensors only)",
+    "lqg": "EKF + LQR (obs sensors only; pose tasks: a multiplicative EKF of pose, "
+           "velocities and current from every sensor)",
     "mpc": "nonlinear MPC with the actuator limits (real-time iterations, OSQP; the "
            "'mpc' extra)",
 }

@@ -110,6 +110,15 @@ class Task:
     #: whether observe() needs the time (a time-varying reference); else it gets None
     uses_time: ClassVar[bool] = False
 
+    #: the task's checked make keywords (the pose tasks keep them here)
+    p: dict[str, Any]
+
+    @property
+    def init_high(self) -> Array:
+        """Half-widths (6,) of the uniform start box of the body velocities (the
+        ``init_state_high`` keyword; AUVTrack adds the reference velocity to its draws)."""
+        return self.p["init_state_high"]
+
     @classmethod
     def parameters(cls) -> list[str]:
         """Names of the task's make keywords."""

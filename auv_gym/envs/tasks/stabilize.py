@@ -35,7 +35,11 @@ class StabilizeTask(Task):
         self.init_state_high = tuple(float(v) for v in init_state_high)
         self.x0 = None if x0 is None else tuple(float(v) for v in x0)
         self.weights = np.asarray(self.state_weights)
-        self.init_high = np.asarray(self.init_state_high)
+        self._init_high = np.asarray(self.init_state_high)
+
+    @property
+    def init_high(self) -> Array:
+        return self._init_high
 
     @classmethod
     def build(cls, *, state_weights: Any = DEFAULT_STATE_WEIGHTS,

@@ -87,10 +87,6 @@ class StationKeepTask(Task):
                           max_position_error),
         )
 
-    @property
-    def init_high(self) -> Array:
-        return self.p["init_state_high"]
-
     def box_corners_speed(self) -> tuple[float, float]:
         h = self.init_high
         return float(np.linalg.norm(h[:3])), float(np.linalg.norm(h[3:]))
