@@ -27,6 +27,20 @@ from auv_gym.envs.tasks import TASKS
 from auv_gym.evaluation import evaluate_policy, load_policy
 
 TASK_IDS = list(TASKS)
+
+
+@pytest.fixture(scope="module")
+def suite_table():
+    """scripts/suite_table.py as a module (its main(argv) runs in this process)."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "suite_table.py"
+    spec = importlib.util.spec_from_file_location("suite_table", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 ACTUATIONS = ["wrench", "thrusters", "torpedo"]
 ACTION_DIMS = {"wrench": 6, "thrusters": 8, "torpedo": 4}
 
@@ -217,21 +231,25 @@ def test_every_controller_serves_or_says_why(env_id, actuation):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id,actuation,name", [
-    ("AUVStationKeep-v0", "wrench", "lqr"),
-    ("AUVStationKeep-v0", "thrusters", "fl"),
-    ("AUVTrack-v0", "thrusters", "lqr"),
-    ("AUVTrack-v0", "torpedo", "torpedo"),
-    ("AUVStabilize-v0", "torpedo", "torpedo"),
+@pytest.mark.parametrize("env_id,actuation,name,max_failures", [
+    ("AUVStationKeep-v0", "wrench", "lqr", 0),
+    ("AUVStationKeep-v0", "thrusters", "fl", 0),
+    ("AUVTrack-v0", "thrusters", "lqr", 0),
+    # the torpedo law loses the path in ~11 % of AUVTrack episodes (README's table)
+    ("AUVTrack-v0", "torpedo", "torpedo", 2),
+    ("AUVStabilize-v0", "torpedo", "torpedo", 0),
 ])
-def test_classical_baselines_beat_the_zero_action(env_id, actuation, name):
-    """On fixed seeds: the baseline's mean return is better than half the zero action's
-    (which drifts away: -600 to -9000 here) and it never fails."""
-    env = gym.make(env_id, actuation=actuation)
-    zero = evaluate_policy(env, load_policy("zero", env), 3, 0)
-    res = evaluate_policy(env, load_policy(name, env), 3, 0)
+def test_classical_baselines_beat_the_zero_action(env_id, actuation, name, max_failures,
+                                                  suite_table):
+    """On fixed seeds (8 full episodes, the rows of a native vector env, as the suite
+    table runs them): the baseline's mean return is better than half the zero action's
+    (which drifts away: -600 to -9000 here) and it does not fail (the torpedo law on
+    AUVTrack: at most 2 of 8, its known failure rate)."""
+    zero = suite_table.run_vector(env_id, actuation, "zero", 8, 0)
+    res = suite_table.run_vector(env_id, actuation, name, 8, 0)
+    assert res["episodes"] == 8
     assert res["mean_return"] > 0.5 * zero["mean_return"], (res, zero)
-    assert res["failure_rate"] == 0.0
+    assert res["failure_rate"] * 8 <= max_failures, res
 
 
 @pytest.mark.slow
@@ -331,18 +349,6 @@ def test_evaluate_command_runs_a_new_task_with_auv_gym_prefix(capsys):
                    "--policy", "torpedo", "--episodes", "2", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["episodes"] == 2 and out["failure_rate"] == 0.0
-
-
-@pytest.fixture(scope="module")
-def suite_table():
-    """scripts/suite_table.py as a module (its main(argv) runs in this process)."""
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "suite_table.py"
-    spec = importlib.util.spec_from_file_location("suite_table", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def test_suite_table_script_writes_markdown_json_and_plot(tmp_path, suite_table, capsys):
