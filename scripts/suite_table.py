@@ -60,7 +60,7 @@ from auv_gym.control import CONTROLLERS, make_controller
 from auv_gym.envs.actuation import ACTUATIONS
 from auv_gym.envs.tasks import TASKS
 from auv_gym.evaluation import evaluate_policy
-from auv_gym.outputs import staged_dir
+from auv_gym.outputs import OutputError, staged_dir
 
 STATE_CONTROLLERS = [c for c in CONTROLLERS if c != "lqg"]
 #: The controllers of a sensor-mode group: LQG and its pair, LQR on the raw readings.
@@ -373,6 +373,15 @@ def main(argv: list[str] | None = None) -> int:
                          "(same seeds, disjoint cells; e.g. the MPC cells run apart) into "
                          "one table, with the paired comparisons recomputed")
     args = ap.parse_args(argv)
+    try:
+        return run(args)
+    except OutputError as e:  # e.g. --out names a folder auv-gym did not write
+        print(f"error: --out: {e}", file=sys.stderr)
+        return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    """The table (or the merge) of parsed arguments."""
     if args.merge:
         return merge(args.merge, Path(args.out), not args.no_recordings, args.seed)
     tasks = tuple(t for t in args.tasks.split(",") if t) or None

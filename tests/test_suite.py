@@ -382,6 +382,15 @@ def test_suite_table_script_writes_markdown_json_and_plot(tmp_path, suite_table,
             assert c["delta_vs_best"][0] == pytest.approx(
                 c["mean_return"] - best["mean_return"], rel=1e-9, abs=1e-9)
     assert suite_table.main(["--max-steps", "0", "--out", str(tmp_path / "x")]) == 2
+    foreign = tmp_path / "foreign"  # a folder auv-gym did not write is never replaced
+    foreign.mkdir()
+    (foreign / "keep.txt").write_text("mine")
+    capsys.readouterr()
+    assert suite_table.main(["--merge", str(out / "suite.json"), "--no-recordings",
+                             "--out", str(foreign)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --out:") and "Traceback" not in err
+    assert (foreign / "keep.txt").read_text() == "mine"
     if importlib.util.find_spec("osqp") is None:
         return
     # the MPC cells run apart and merged in, as the README's table is made
