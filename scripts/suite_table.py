@@ -36,6 +36,7 @@ seeded on its own, so the rows are the local run's).
 Usage:
     .venv/bin/python scripts/suite_table.py [--episodes 100] [--seed 0] [--out DIR]
         [--lqg-episodes 100] [--lqg-actuations wrench[,thrusters]] [--no-recordings]
+        [--max-steps N]
         [--tasks ID,..] [--controllers NAME,..] [--actuations NAME,..] [--obs all|state|sensors]
         [--ray [ADDRESS]]
     .venv/bin/python scripts/suite_table.py --merge A/suite.json B/suite.json [--out DIR]
@@ -62,7 +63,7 @@ from auv_gym.control import CONTROLLERS, make_controller
 from auv_gym.envs.actuation import ACTUATIONS
 from auv_gym.envs.tasks import TASKS
 from auv_gym.evaluation import evaluate_policy
-from auv_gym.outputs import staged_dir
+from auv_gym.outputs import OutputError, staged_dir
 
 STATE_CONTROLLERS = [c for c in CONTROLLERS if c != "lqg"]
 #: The controllers of a sensor-mode group: LQG and its pair, LQR on the raw readings.
@@ -115,11 +116,16 @@ def paired_comparisons(rows: list[dict[str, Any]]) -> None:
             r["tie_with_best"] = bool(lo <= 0.0 <= hi)
 
 
+def _steps_kw(max_steps: int | None) -> dict[str, int]:
+    return {} if max_steps is None else {"max_episode_steps": max_steps}
+
+
 def run_vector(env_id: str, actuation: str, name: str, episodes: int,
-               seed: int) -> dict[str, Any]:
-    """One cell on the native vector env's rows (episode = a row until its first end)."""
+               seed: int, max_steps: int | None = None) -> dict[str, Any]:
+    """One cell on the native vector env's rows (episode = a row until its first end;
+    ``max_steps`` shortens the episodes, default the task's 300)."""
     venv = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
-                        actuation=actuation)
+                        actuation=actuation, **_steps_kw(max_steps))
     try:
         ctrl = make_controller(name, venv)
     except ValueError:
@@ -154,8 +160,8 @@ def run_vector(env_id: str, actuation: str, name: str, episodes: int,
 
 
 def run_single(env_id: str, actuation: str, name: str, episodes: int, seed: int,
-               obs_mode: str) -> dict[str, Any]:
-    env = gym.make(env_id, actuation=actuation, obs_mode=obs_mode)
+               obs_mode: str, max_steps: int | None = None) -> dict[str, Any]:
+    env = gym.make(env_id, actuation=actuation, obs_mode=obs_mode, **_steps_kw(max_steps))
     res = evaluate_policy(env, make_controller(name, env), episodes, seed, policy_name=name,
                           episode_returns=True)
     env.close()
@@ -184,30 +190,31 @@ def cells(lqg_episodes: int, lqg_actuations: tuple[str, ...] = ("wrench",),
     return out
 
 
-def run_cell(settings: tuple[int, int, int], cell: tuple[str, str, str, str]
+def run_cell(settings: tuple[int, int, int, int | None], cell: tuple[str, str, str, str]
              ) -> dict[str, Any]:
-    """One cell's row: a pure function of (episodes, lqg_episodes, seed) and the cell, so
-    cells can run on any executor (module-level: executors pickle it)."""
-    episodes, lqg_episodes, seed = settings
+    """One cell's row: a pure function of (episodes, lqg_episodes, seed, max_steps) and the
+    cell, so cells can run on any executor (module-level: executors pickle it)."""
+    episodes, lqg_episodes, seed, max_steps = settings
     env_id, act, ctl, obs = cell
     row: dict[str, Any] = {"task": env_id, "actuation": act, "controller": ctl, "obs": obs}
     try:
         if obs == "state":
-            row.update(run_vector(env_id, act, ctl, episodes, seed))
+            row.update(run_vector(env_id, act, ctl, episodes, seed, max_steps))
         else:
-            row.update(run_single(env_id, act, ctl, lqg_episodes, seed, obs))
+            row.update(run_single(env_id, act, ctl, lqg_episodes, seed, obs, max_steps))
     except ValueError as e:
         row["error"] = str(e)
     return row
 
 
 def run_cells(cell_list: list[tuple[str, str, str, str]], episodes: int, lqg_episodes: int,
-              seed: int, executor: object = "local") -> Any:
+              seed: int, executor: object = "local", max_steps: int | None = None) -> Any:
     """The rows of ``cell_list``, in its order, each cell a task of ``executor``
     (:mod:`auv_gym.executors`: local, a concurrent.futures pool, Ray): the same rows."""
     from auv_gym.executors import ordered_map
 
-    return ordered_map(executor, run_cell, cell_list, (episodes, lqg_episodes, seed))
+    return ordered_map(executor, run_cell, cell_list,
+                       (episodes, lqg_episodes, seed, max_steps))
 
 
 def short_reason(msg: str) -> str:
@@ -379,6 +386,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="comma-separated actuations with an LQG cell (default wrench; "
                          "an EKF step costs ~3 ms, so LQG cells are the slow ones)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--max-steps", type=int, default=None,
+                    help="shorter episodes (default: the tasks' 300 steps); for smoke runs, "
+                         "not the table")
     ap.add_argument("--out", default="results/suite")
     ap.add_argument("--no-recordings", action="store_true")
     ap.add_argument("--tasks", default="", help="comma-separated task ids (default: all)")
@@ -396,6 +406,15 @@ def main(argv: list[str] | None = None) -> int:
 
     add_ray_option(ap, "the cells")
     args = ap.parse_args(argv)
+    try:
+        return run(args)
+    except OutputError as e:  # e.g. --out names a folder auv-gym did not write
+        print(f"error: --out: {e}", file=sys.stderr)
+        return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    """The table (or the merge) of parsed arguments."""
     if args.merge:
         return merge(args.merge, Path(args.out), not args.no_recordings, args.seed)
     tasks = tuple(t for t in args.tasks.split(",") if t) or None
@@ -408,6 +427,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --tasks/--controllers/--actuations: unknown {bad_names}; tasks: "
               f"{list(TASKS)}, controllers: {list(CONTROLLERS)}, actuations: "
               f"{list(ACTUATIONS)}", file=sys.stderr)
+        return 2
+    if args.max_steps is not None and args.max_steps < 1:
+        print("error: --max-steps must be >= 1", file=sys.stderr)
         return 2
     if args.episodes < 2 or (args.lqg_episodes and args.lqg_episodes < 2):
         print("error: --episodes / --lqg-episodes must be >= 2 (or 0 for no LQG)",
@@ -428,7 +450,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             for row in run_cells(cells(args.lqg_episodes, lqg_acts, tasks, controllers,
                                        actuations, args.obs), args.episodes,
-                                 args.lqg_episodes, args.seed, executor):
+                                 args.lqg_episodes, args.seed, executor, args.max_steps):
                 rows.append(row)
                 print(json.dumps({k: v for k, v in row.items() if k != "returns"}),
                       flush=True)
@@ -454,6 +476,7 @@ def main(argv: list[str] | None = None) -> int:
               f"load average {load:.1f}. Command: `.venv/bin/python scripts/suite_table.py "
               f"--episodes {args.episodes} --lqg-episodes {args.lqg_episodes} --seed "
               f"{args.seed} --lqg-actuations {args.lqg_actuations}"
+              + (f" --max-steps {args.max_steps}" if args.max_steps else "")
               + (f" --tasks {args.tasks}" if args.tasks else "")
               + (f" --controllers {args.controllers}" if args.controllers else "")
               + (f" --actuations {args.actuations}" if args.actuations else "")

@@ -27,6 +27,20 @@ from auv_gym.envs.tasks import TASKS
 from auv_gym.evaluation import evaluate_policy, load_policy
 
 TASK_IDS = list(TASKS)
+
+
+@pytest.fixture(scope="module")
+def suite_table():
+    """scripts/suite_table.py as a module (its main(argv) runs in this process)."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "suite_table.py"
+    spec = importlib.util.spec_from_file_location("suite_table", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 ACTUATIONS = ["wrench", "thrusters", "torpedo"]
 ACTION_DIMS = {"wrench": 6, "thrusters": 8, "torpedo": 4}
 
@@ -217,21 +231,25 @@ def test_every_controller_serves_or_says_why(env_id, actuation):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id,actuation,name", [
-    ("AUVStationKeep-v0", "wrench", "lqr"),
-    ("AUVStationKeep-v0", "thrusters", "fl"),
-    ("AUVTrack-v0", "thrusters", "lqr"),
-    ("AUVTrack-v0", "torpedo", "torpedo"),
-    ("AUVStabilize-v0", "torpedo", "torpedo"),
+@pytest.mark.parametrize("env_id,actuation,name,max_failures", [
+    ("AUVStationKeep-v0", "wrench", "lqr", 0),
+    ("AUVStationKeep-v0", "thrusters", "fl", 0),
+    ("AUVTrack-v0", "thrusters", "lqr", 0),
+    # the torpedo law loses the path in ~11 % of AUVTrack episodes (README's table)
+    ("AUVTrack-v0", "torpedo", "torpedo", 2),
+    ("AUVStabilize-v0", "torpedo", "torpedo", 0),
 ])
-def test_classical_baselines_beat_the_zero_action(env_id, actuation, name):
-    """On fixed seeds: the baseline's mean return is better than half the zero action's
-    (which drifts away: -600 to -9000 here) and it never fails."""
-    env = gym.make(env_id, actuation=actuation)
-    zero = evaluate_policy(env, load_policy("zero", env), 3, 0)
-    res = evaluate_policy(env, load_policy(name, env), 3, 0)
+def test_classical_baselines_beat_the_zero_action(env_id, actuation, name, max_failures,
+                                                  suite_table):
+    """On fixed seeds (8 full episodes, the rows of a native vector env, as the suite
+    table runs them): the baseline's mean return is better than half the zero action's
+    (which drifts away: -600 to -9000 here) and it does not fail (the torpedo law on
+    AUVTrack: at most 2 of 8, its known failure rate)."""
+    zero = suite_table.run_vector(env_id, actuation, "zero", 8, 0)
+    res = suite_table.run_vector(env_id, actuation, name, 8, 0)
+    assert res["episodes"] == 8
     assert res["mean_return"] > 0.5 * zero["mean_return"], (res, zero)
-    assert res["failure_rate"] == 0.0
+    assert res["failure_rate"] * 8 <= max_failures, res
 
 
 @pytest.mark.slow
@@ -333,16 +351,16 @@ def test_evaluate_command_runs_a_new_task_with_auv_gym_prefix(capsys):
     assert rc == 0 and out["episodes"] == 2 and out["failure_rate"] == 0.0
 
 
-@pytest.mark.slow
-def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
-    out = tmp_path / "suite"
-    proc = subprocess.run(
-        [sys.executable, "scripts/suite_table.py", "--episodes", "2", "--lqg-episodes", "0",
-         "--controllers", "zero,lqr,fl,torpedo", "--no-recordings", "--out", str(out)],
-        capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+def test_suite_table_script_writes_markdown_json_and_plot(tmp_path, suite_table, capsys):
+    """Every task × actuation × controller cell (short episodes: the table's structure,
+    the paired comparisons and --merge are what is checked here)."""
     import json
 
+    out = tmp_path / "suite"
+    rc = suite_table.main(["--episodes", "2", "--lqg-episodes", "0", "--max-steps", "20",
+                           "--controllers", "zero,lqr,fl,torpedo", "--no-recordings",
+                           "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err[-2000:]
     cells = json.loads((out / "suite.json").read_text())["cells"]
     assert {c["task"] for c in cells} == set(TASK_IDS)
     torpedo_lqr = [c for c in cells if c["actuation"] == "torpedo" and c["controller"] == "lqr"]
@@ -351,6 +369,7 @@ def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
     assert all(c["episodes"] == 2 and c["ci95"][0] <= c["mean_return"] <= c["ci95"][1]
                for c in ok)
     assert "| AUVTrack-v0 | torpedo | torpedo | state |" in (out / "suite.md").read_text()
+    assert "--max-steps 20" in json.loads((out / "suite.json").read_text())["header"]
     assert (out / "suite.png").read_bytes()[:4] == b"\x89PNG"
     # paired comparisons: within a group, the best cell and each other's mean difference
     # from it, which is the difference of the two cells' mean returns (same episodes)
@@ -362,20 +381,27 @@ def test_suite_table_script_writes_markdown_json_and_plot(tmp_path):
         if not c["best"]:
             assert c["delta_vs_best"][0] == pytest.approx(
                 c["mean_return"] - best["mean_return"], rel=1e-9, abs=1e-9)
+    assert suite_table.main(["--max-steps", "0", "--out", str(tmp_path / "x")]) == 2
+    foreign = tmp_path / "foreign"  # a folder auv-gym did not write is never replaced
+    foreign.mkdir()
+    (foreign / "keep.txt").write_text("mine")
+    capsys.readouterr()
+    assert suite_table.main(["--merge", str(out / "suite.json"), "--no-recordings",
+                             "--out", str(foreign)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --out:") and "Traceback" not in err
+    assert (foreign / "keep.txt").read_text() == "mine"
     if importlib.util.find_spec("osqp") is None:
         return
     # the MPC cells run apart and merged in, as the README's table is made
     out_b, merged = tmp_path / "mpc", tmp_path / "merged"
-    proc = subprocess.run(
-        [sys.executable, "scripts/suite_table.py", "--episodes", "2", "--lqg-episodes", "0",
-         "--tasks", "AUVStabilize-v0", "--controllers", "mpc", "--no-recordings",
-         "--out", str(out_b)], capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    proc = subprocess.run(
-        [sys.executable, "scripts/suite_table.py", "--merge", str(out / "suite.json"),
-         str(out_b / "suite.json"), "--no-recordings", "--out", str(merged)],
-        capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    rc = suite_table.main(["--episodes", "2", "--lqg-episodes", "0", "--max-steps", "5",
+                           "--tasks", "AUVStabilize-v0", "--controllers", "mpc",
+                           "--no-recordings", "--out", str(out_b)])
+    assert rc == 0, capsys.readouterr().err[-2000:]
+    rc = suite_table.main(["--merge", str(out / "suite.json"), str(out_b / "suite.json"),
+                           "--no-recordings", "--out", str(merged)])
+    assert rc == 0, capsys.readouterr().err[-2000:]
     md = (merged / "suite.md").read_text()
     assert "| AUVStabilize-v0 | torpedo | mpc | state |" in md and "MPC solve time" in md
     rows = json.loads((merged / "suite.json").read_text())["cells"]
