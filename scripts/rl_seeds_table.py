@@ -9,7 +9,8 @@ performance profiles (:mod:`auv_gym.rl.seeds`, :mod:`auv_gym.rl.stats`). Writes
 
 Usage:
     .venv/bin/python scripts/rl_seeds_table.py --method sac=RUN0/best_model.zip,RUN1/... \
-        [--method sac-robust=...] [--episodes 100] [--seed 0] [--out auv_gym/rl/eval/seeds]
+        [--method sac-robust=...] [--episodes 100] [--seed 0] [--out auv_gym/rl/eval/seeds] \
+        [--scenarios default,rough-sea,...]
 
 A method's runs are comma-separated model files, or run folders (their best_model.zip).
 """
@@ -21,7 +22,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from auv_gym.rl.seeds import run_seeds_table
+from auv_gym.rl.seeds import SEED_SCENARIOS, run_seeds_table
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,7 +35,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default 2000)")
     p.add_argument("--out", default="auv_gym/rl/eval/seeds",
                    help="output directory (default auv_gym/rl/eval/seeds, committed)")
+    p.add_argument("--scenarios", default=",".join(SEED_SCENARIOS), metavar="A,B,...",
+                   help="comma-separated scenarios (default all: "
+                        f"{', '.join(SEED_SCENARIOS)})")
     args = p.parse_args(argv)
+    scenarios = args.scenarios.split(",")
+    unknown = [s for s in scenarios if s not in SEED_SCENARIOS]
+    if unknown or not scenarios:
+        p.error(f"--scenarios: unknown {', '.join(unknown)}; known: "
+                f"{', '.join(SEED_SCENARIOS)}")
     if args.episodes < 2:
         p.error("--episodes: must be >= 2")
     methods: dict[str, list[str]] = {}
@@ -52,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     command = " ".join(shlex.quote(a) for a in ["scripts/rl_seeds_table.py",
                                                 *(sys.argv[1:] if argv is None else argv)])
     run_seeds_table(args.out, methods, episodes=args.episodes, seed=args.seed,
-                    reps=args.reps, command=command)
+                    reps=args.reps, command=command,
+                    scenarios={s: SEED_SCENARIOS[s] for s in scenarios})
     print((Path(args.out) / "seeds.md").read_text())
     return 0
 

@@ -70,6 +70,10 @@ from auv_gym.rl.policy import VECNORM_SUFFIX, describe_models, vecnormalize_path
 
 #: Offset of the eval env's seed from the training seed.
 EVAL_SEED_OFFSET = 10_000
+#: Most rows of the eval env: up to this many evaluation episodes run in one pass of the
+#: batched env (each ``predict`` serves all rows; 20 episodes in one 300-step pass instead
+#: of two, see TUNING.md).
+EVAL_ROWS = 32
 #: The model files of a run (described in metadata.json's "models").
 MODEL_FILES = ("best_model.zip", "last_model.zip")
 #: Packages whose versions metadata.json records.
@@ -443,7 +447,7 @@ def train(
     env_box = spaces.Box(-1.0, 1.0, shape=train_env.action_space.shape, dtype=np.float32)
     eval_env = None
     if freq > 0:
-        eval_env = make_vec_env(min(n_eval, 10), seed + EVAL_SEED_OFFSET, env_kwargs,
+        eval_env = make_vec_env(min(n_eval, EVAL_ROWS), seed + EVAL_SEED_OFFSET, env_kwargs,
                                 normalize, gamma, training=False, action_margin=margin,
                                 env_id=task)
     cls = SAC if algo == "sac" else PPO

@@ -9,13 +9,15 @@
 # --eval-episodes) and action_margin (the agent trains on the action box widened by this
 # fraction, the env clipping to [-1, 1]; the saved model acts in the env's box through
 # GainSACPolicy's action_gain = 1 + margin).
-# AUVStabilize-v0: run G of auv_gym/rl/TUNING.md: run E's zero-at-rest actor
-# (CenteredSACPolicy) for 24k steps instead of 80k (the learning rate decays 3x faster;
-# the gradient steps are what costs, see TUNING.md), Adam fused, evaluations every 2000
-# steps (the best one is kept). The other tasks take the same settings with the plain
-# actor (their rest action is not zero: a current or a moving reference); not tuned.
+# AUVStabilize-v0: run R of auv_gym/rl/TUNING.md: run E's zero-at-rest actor
+# (CenteredSACPolicy) for 18k steps (8,000 gradient steps; the learning rate decays to 0
+# over them; the gradient steps are what costs, see TUNING.md), Adam fused, an evaluation
+# of 20 episodes every 2000 steps (the best one is kept). Run G, the previous default, was
+# this with 24k steps (11,000 gradient steps, 3 min 39 s). The other tasks take the same
+# settings with the plain actor (their rest action is not zero: a current or a moving
+# reference); not tuned.
 AUVStabilize-v0: &sac_default
-  n_timesteps: 24000
+  n_timesteps: 18000
   policy: auv_gym.rl.sb3_policies.CenteredSACPolicy
   n_envs: 4
   normalize: "dict(norm_obs=True, norm_reward=False)"
