@@ -455,3 +455,42 @@ def test_frame_modes_are_accepted_without_the_renderer():
     env.reset(seed=0)
     env.step(env.action_space.sample())
     env.close()
+
+
+# --- the failure penalty of the pose tasks ---------------------------------------------------
+def _zero_action_rewards(env_id: str, seed: int, **kw) -> tuple[list[float], bool]:  # type: ignore[no-untyped-def]
+    env = gym.make(env_id, **kw)
+    env.reset(seed=seed)
+    rewards, terminated, truncated = [], False, False
+    while not (terminated or truncated):
+        _, r, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape,
+                                                           dtype=np.float32))
+        rewards.append(float(r))
+    env.close()
+    return rewards, bool(terminated)
+
+
+@pytest.mark.parametrize("env_id, penalty", [("AUVTrack-v0", 300 * 1.0 * 5.0**2),
+                                              ("AUVStationKeep-v0", 300 * 1.0 * 10.0**2)])
+def test_a_failed_pose_episode_pays_the_failure_penalty_once(env_id, penalty) -> None:  # type: ignore[no-untyped-def]
+    """The zero action drifts out of the limit: the same episode (same seed) with and
+    without the penalty has the same rewards except on the terminating step, which pays
+    300 · w_p · max_position_error² more; so a failed episode always costs more than the
+    failure distance held to the horizon."""
+    for seed in range(20):
+        plain, failed = _zero_action_rewards(env_id, seed, failure_penalty=0.0)
+        if failed:
+            break
+    assert failed, "no failing zero-action episode in 20 seeds"
+    charged, failed2 = _zero_action_rewards(env_id, seed)
+    assert failed2 and len(charged) == len(plain) < 300
+    np.testing.assert_array_equal(charged[:-1], plain[:-1])
+    assert charged[-1] == pytest.approx(plain[-1] - penalty, rel=1e-12)
+    assert sum(charged) < -penalty
+
+
+def test_the_failure_penalty_is_checked_and_absent_from_stabilize() -> None:
+    with pytest.raises(ValueError, match="failure_penalty"):
+        gym.make("AUVTrack-v0", failure_penalty=-1.0)
+    with pytest.raises(TypeError):  # SPEC §7's reward has no such term
+        gym.make("AUVStabilize-v0", failure_penalty=1.0)

@@ -252,7 +252,8 @@ class BatchedVehicle:
                                          bool]:
         """(reward (N,), terminated (N,), lost control (N,), all finite) after a step.
 
-        reward = -(task cost + λ |a|²) with a the clipped actions; terminated = lost control
+        reward = -(task cost + λ |a|²) with a the clipped actions, less the task's
+        ``failure_penalty`` on a terminating step; terminated = lost control
         (|v| > max_speed or |ω| > max_angular_rate) or the task's own failure.
         """
         cfg = self.cfg
@@ -267,6 +268,9 @@ class BatchedVehicle:
         reward = -(self.task.cost(x, self.pose, t)
                    + cfg.action_weight * np.einsum("ij,ij->i", a, a))
         terminated = lost | self.task.failed(x, self.pose, t)
+        penalty = self.task.failure_penalty
+        if penalty:
+            reward = reward - penalty * terminated
         return reward, terminated, lost, finite
 
     def info(self, lost: npt.NDArray[np.bool_]) -> dict[str, Any]:

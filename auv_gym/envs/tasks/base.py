@@ -143,6 +143,13 @@ class Task:
         """Weighted squared error (N,) of the true states (the reward's state term)."""
         raise NotImplementedError
 
+    @property
+    def failure_penalty(self) -> float:
+        """Charged once, on the step an episode terminates (lost control or the task's
+        failure): the pose tasks' ``failure_penalty`` keyword; 0 for a task without it
+        (AUVStabilize: SPEC §7's reward)."""
+        return float(self.p.get("failure_penalty", 0.0))
+
     def failed(self, x: Array, pose: Array, t: Array) -> npt.NDArray[np.bool_]:
         """Task-specific failure (N,) besides lost control (default: none)."""
         return np.zeros(x.shape[0], dtype=bool)

@@ -44,19 +44,40 @@ def pose_linearization() -> tuple[Array, Array]:
 
 def pose_params(position_weight: Any, attitude_weight: Any, velocity_weight: Any,
                 rate_weight: Any, init_position_high: Any, init_attitude_high: Any,
-                init_state_high: Any, max_position_error: Any) -> dict[str, Any]:
+                init_state_high: Any, max_position_error: Any,
+                failure_penalty: Any = None) -> dict[str, Any]:
     """The checked parameters every pose task has (station keeping, tracking): error
-    weights, start box and failure distance; errors name the keyword."""
+    weights, start box, failure distance and the failure penalty (default
+    :func:`default_failure_penalty`); errors name the keyword."""
+    pos_w = positive("position_weight", position_weight, strict=False)
+    max_err = positive("max_position_error", max_position_error)
+    penalty = (default_failure_penalty(pos_w, max_err) if failure_penalty is None
+               else positive("failure_penalty", failure_penalty, strict=False))
     return {
-        "position_weight": positive("position_weight", position_weight, strict=False),
+        "position_weight": pos_w,
         "attitude_weight": positive("attitude_weight", attitude_weight, strict=False),
         "velocity_weight": positive("velocity_weight", velocity_weight, strict=False),
         "rate_weight": positive("rate_weight", rate_weight, strict=False),
         "init_position_high": vector("init_position_high", init_position_high, 3),
         "init_attitude_high": vector("init_attitude_high", init_attitude_high, 3),
         "init_state_high": vector("init_state_high", init_state_high, STATE_DIM),
-        "max_position_error": positive("max_position_error", max_position_error),
+        "max_position_error": max_err,
+        "failure_penalty": penalty,
     }
+
+
+#: Steps of the registered horizon (``max_episode_steps=300``) the default failure penalty
+#: charges for.
+FAILURE_HORIZON = 300
+
+
+def default_failure_penalty(position_weight: float, max_position_error: float) -> float:
+    """The cost a failed episode pays once, on its last step: the position cost at the
+    failure distance held for the whole registered horizon,
+    ``FAILURE_HORIZON · position_weight · max_position_error²``. A failed episode stops
+    paying its per-step cost; without this charge failing early could cost less than
+    staying inside the limit to the horizon, and the return would reward failure."""
+    return FAILURE_HORIZON * position_weight * max_position_error**2
 
 
 class StationKeepTask(Task):
@@ -79,12 +100,13 @@ class StationKeepTask(Task):
     def build(cls, *, target_position: Any = (0.0, 0.0, 0.0), position_weight: Any = 1.0,
               attitude_weight: Any = 4.0, velocity_weight: Any = 1.0, rate_weight: Any = 1.0,
               init_position_high: Any = 1.0, init_attitude_high: Any = 0.3,
-              init_state_high: Any = 0.1, max_position_error: Any = 10.0) -> StationKeepTask:
+              init_state_high: Any = 0.1, max_position_error: Any = 10.0,
+              failure_penalty: Any = None) -> StationKeepTask:
         return cls(
             target_position=vector("target_position", target_position, 3, lower=None),
             **pose_params(position_weight, attitude_weight, velocity_weight, rate_weight,
                           init_position_high, init_attitude_high, init_state_high,
-                          max_position_error),
+                          max_position_error, failure_penalty),
         )
 
     def box_corners_speed(self) -> tuple[float, float]:
@@ -205,6 +227,13 @@ class AUVStationKeepEnv(AUVEnv):
     *r = -( w_p |e|² + w_θ |θ|² + w_v |v|² + w_ω |ω|² + λ |a|² )* with defaults
     ``w_p = 1`` (1/m²), ``w_θ = 4`` (1/rad²), ``w_v = w_ω = 1``, ``λ = 0.01``.
 
+    The step on which an episode terminates (below) also pays ``failure_penalty`` once:
+    by default the position cost at the failure distance held for the registered horizon,
+    ``300 · w_p · max_position_error²`` (30000 = 300 · 1 · 10²). A terminated episode stops paying
+    its per-step cost; without the penalty failing early could cost less than staying
+    inside the limit, and the return would rank a controller that fails above one that
+    holds on.
+
     ## Starting State
 
     Position uniform within ±``init_position_high`` (1 m) of ``p*`` per axis, attitude
@@ -231,12 +260,14 @@ class AUVStationKeepEnv(AUVEnv):
     above; None turns it off), render_mode ("rerun", "rgb_array", "human"), rerun_dir,
     rerun_flush_every. Task: target_position (0, 0, 0), position_weight, attitude_weight,
     velocity_weight, rate_weight, init_position_high, init_attitude_high,
-    init_state_high, max_position_error. Unknown keywords raise ``TypeError``, bad values
-    ``ValueError``. Make it with ``gymnasium.make("auv_gym:AUVStationKeep-v0")``.
+    init_state_high, max_position_error, failure_penalty. Unknown keywords raise
+    ``TypeError``, bad values ``ValueError``. Make it with
+    ``gymnasium.make("auv_gym:AUVStationKeep-v0")``.
 
     ## Version History
 
-    * v0: Initial version.
+    * v0: Initial version; since 2026-12-15 (before any release) a terminating step pays
+      ``failure_penalty``.
     """
 
     env_id: ClassVar[str] = "AUVStationKeep-v0"

@@ -59,7 +59,8 @@ class TrackTask(Task):
               helix_climb: Any = 0.05, position_weight: Any = 1.0, attitude_weight: Any = 4.0,
               velocity_weight: Any = 1.0, rate_weight: Any = 1.0,
               init_position_high: Any = 0.5, init_attitude_high: Any = 0.2,
-              init_state_high: Any = 0.1, max_position_error: Any = 5.0) -> TrackTask:
+              init_state_high: Any = 0.1, max_position_error: Any = 5.0,
+              failure_penalty: Any = None) -> TrackTask:
         if path not in PATHS:
             raise ValueError(f"path must be one of {list(PATHS)}, got {path!r}")
         speed = positive("path_speed", path_speed)
@@ -71,7 +72,7 @@ class TrackTask(Task):
             helix_climb=climb,
             **pose_params(position_weight, attitude_weight, velocity_weight, rate_weight,
                           init_position_high, init_attitude_high, init_state_high,
-                          max_position_error),
+                          max_position_error, failure_penalty),
         )
 
     def box_corners_speed(self) -> tuple[float, float]:
@@ -233,6 +234,13 @@ class AUVTrackEnv(AUVEnv):
     *r = -( w_p |e|² + w_θ |θ|² + w_v |e_v|² + w_ω |e_ω|² + λ |a|² )*, defaults
     ``w_p = 1``, ``w_θ = 4``, ``w_v = w_ω = 1``, ``λ = 0.01``.
 
+    The step on which an episode terminates (below) also pays ``failure_penalty`` once:
+    by default the position cost at the failure distance held for the registered horizon,
+    ``300 · w_p · max_position_error²`` (7500 = 300 · 1 · 5²). A terminated episode stops paying
+    its per-step cost; without the penalty failing early could cost less than staying
+    inside the limit, and the return would rank a controller that fails above one that
+    holds on.
+
     ## Starting State
 
     On the path's start ``p*(0)`` within ±``init_position_high`` (0.5 m) per axis,
@@ -254,12 +262,13 @@ class AUVTrackEnv(AUVEnv):
     Common keywords as ``AUVStationKeep-v0`` (default ``disturbance`` None). Task: path
     ("lemniscate", "helix"), path_speed, path_size, helix_climb, position_weight,
     attitude_weight, velocity_weight, rate_weight, init_position_high,
-    init_attitude_high, init_state_high, max_position_error. Make it with
+    init_attitude_high, init_state_high, max_position_error, failure_penalty. Make it with
     ``gymnasium.make("auv_gym:AUVTrack-v0")``.
 
     ## Version History
 
-    * v0: Initial version.
+    * v0: Initial version; since 2026-12-15 (before any release) a terminating step pays
+      ``failure_penalty``.
     """
 
     env_id: ClassVar[str] = "AUVTrack-v0"
