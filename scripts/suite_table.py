@@ -270,6 +270,14 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
 
     ok = [r for r in rows if "error" not in r]
     task_ids = [t for t in TASKS if any(r["task"] == t for r in ok)]
+    if not task_ids:  # e.g. only cells whose controller cannot serve: nothing to draw
+        fig, ax = plt.subplots(figsize=(6, 1.5))
+        ax.axis("off")
+        ax.text(0.5, 0.5, "no cell with a return (every controller here cannot serve)",
+                ha="center", va="center")
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        return
     fig, axes = plt.subplots(1, len(task_ids), figsize=(5.5 * len(task_ids), 5.2),
                              sharey=True, squeeze=False)
     colours = {"zero": "0.6", "lqr": "tab:blue", "fl": "tab:green", "torpedo": "tab:red",

@@ -494,3 +494,16 @@ def test_the_failure_penalty_is_checked_and_absent_from_stabilize() -> None:
         gym.make("AUVTrack-v0", failure_penalty=-1.0)
     with pytest.raises(TypeError):  # SPEC §7's reward has no such term
         gym.make("AUVStabilize-v0", failure_penalty=1.0)
+
+
+def test_a_table_of_cells_that_cannot_serve_still_writes_its_files(suite_table, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Only refusals (LQR and FL on the torpedo): no return to plot, yet the three files
+    (the plot says why it is empty), not a matplotlib traceback."""
+    st = suite_table
+    out = tmp_path / "refusals"
+    rc = st.main(["--episodes", "2", "--lqg-episodes", "0", "--no-recordings", "--tasks",
+                  "AUVTrack-v0", "--actuations", "torpedo", "--controllers", "lqr,fl",
+                  "--obs", "state", "--out", str(out)])
+    assert rc == 0
+    assert {p.name for p in out.iterdir()} >= {"suite.json", "suite.md", "suite.png"}
+    assert "cannot serve" in (out / "suite.md").read_text()
