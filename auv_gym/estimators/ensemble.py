@@ -48,7 +48,9 @@ class SDEEnsembleKF(Estimator, EnsembleKalmanFilter):
         inflation: multiplicative inflation of the forecast anomalies, >= 1 (1: none).
         seed: seed of the estimator's generator, drawn from at reset (initial members),
             predict (Brownian increments) and update (perturbed observations); successive
-            runs continue the stream, so a benchmark is reproducible as a whole.
+            runs of one estimator object continue the stream (the benchmark builds one
+            per truth run, seeded by ``bench.run_seed``, so each run is reproducible
+            alone).
         name: report label.
     """
 

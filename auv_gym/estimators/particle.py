@@ -293,7 +293,8 @@ class ParticleFilter(WeightedParticles):
         ess_rescue: use the regularized fully-adapted step when plain weighting would
             leave less than this share.
         jitter: Liu–West bandwidth factor after a plain resample (0: none).
-        seed: the estimator's generator (runs continue the stream).
+        seed: the estimator's generator (runs of one object continue the stream; the
+            benchmark seeds each truth run apart, ``bench.run_seed``).
         name: report label.
     """
 

@@ -184,7 +184,8 @@ class RaoBlackwellizedPF(WeightedParticles):
         ess_resample, ess_rescue, jitter: as in
             :class:`~auv_gym.estimators.particle.ParticleFilter` (the rescue covers gyro
             and DVL readings).
-        seed: the estimator's generator (runs continue the stream).
+        seed: the estimator's generator (runs of one object continue the stream; the
+            benchmark seeds each truth run apart, ``bench.run_seed``).
         name: report label.
     """
 
