@@ -75,6 +75,7 @@ from auv_gym.rerun_log._base import (  # noqa: F401
     AUV_VELOCITY,
     BAND_PARTS,
     BODY_HALF_SIZES,
+    DEAD_SINK_DISCONNECT_S,
     DISCONNECT_TIMEOUT_S,
     ESTIMATE,
     FLUSH_TIMEOUT_S,

@@ -32,6 +32,9 @@ PARTIAL_SUFFIX = ".partial"
 FLUSH_TIMEOUT_S = 120.0
 #: Longest wait for Rerun to write a file's footer and close it (see Recording._disconnect).
 DISCONNECT_TIMEOUT_S = 60.0
+#: The same wait once a flush has already failed: the footer can only go to a dead sink
+#: (seen on CI: the close of a sink a full disk had stopped blocked its whole 60 s).
+DEAD_SINK_DISCONNECT_S = 2.0
 #: Streams whose file sink failed (flush or close gave up). Rerun's at-exit shutdown
 #: flushes every sink and can block for ever on one of these (seen on CI after a full
 #: disk), so they are kept alive here and :func:`sink_failed` tells a process to end

@@ -17,6 +17,7 @@ from auv_gym.outputs import temporary_path
 from auv_gym.rerun_log._base import (
     _FAILED_SINKS,
     APPLICATION_ID,
+    DEAD_SINK_DISCONNECT_S,
     DISCONNECT_TIMEOUT_S,
     FLUSH_TIMEOUT_S,
     PARTIAL_SUFFIX,
@@ -159,7 +160,7 @@ class Recording:
         except RuntimeError as e:  # a sink that failed never drains
             failure = e
         try:
-            self._disconnect()
+            self._disconnect(DISCONNECT_TIMEOUT_S if failure is None else DEAD_SINK_DISCONNECT_S)
         except RuntimeError as e:
             failure = failure or e
         self.closed = True
@@ -167,10 +168,11 @@ class Recording:
             _FAILED_SINKS.append(self.stream)  # never dropped: its drop would flush it
             raise self._failed(failure)
 
-    def _disconnect(self) -> None:
+    def _disconnect(self, timeout: float = DISCONNECT_TIMEOUT_S) -> None:
         """Drop the file sink (writes the footer, closes the file). A sink whose writes
         failed (a full disk) can block Rerun's disconnect for ever: wait at most
-        :data:`DISCONNECT_TIMEOUT_S`, then give up (RuntimeError) and leave it behind."""
+        ``timeout`` s (:data:`DISCONNECT_TIMEOUT_S`; :data:`DEAD_SINK_DISCONNECT_S` once a
+        flush has failed), then give up (RuntimeError) and leave it behind."""
         errors: list[BaseException] = []
 
         def run() -> None:
@@ -181,10 +183,9 @@ class Recording:
 
         th = threading.Thread(target=run, name="rerun-disconnect", daemon=True)
         th.start()
-        th.join(DISCONNECT_TIMEOUT_S)
+        th.join(timeout)
         if th.is_alive():
-            raise RuntimeError(f"Rerun did not close the file within "
-                               f"{DISCONNECT_TIMEOUT_S:g} s")
+            raise RuntimeError(f"Rerun did not close the file within {timeout:g} s")
         if errors:
             raise errors[0]
 
