@@ -85,14 +85,16 @@ def staged_dir(final: str | os.PathLike[str], *,
     """
     final = check_replaceable(final)
     parent = final.absolute().parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".partial", dir=parent))
-        stage.chmod(0o777 & ~_umask())  # mkdtemp makes 0700; a results folder is ordinary
-    except OSError as err:
-        raise OutputError(f"cannot create a folder beside {str(final)!r}: "
-                          f"{err.strerror or err}") from None
-    try:
+    stage: Path | None = None
+    try:  # from the folder's creation on, so a Ctrl-C during its chmod removes it too
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            stage = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".partial",
+                                          dir=parent))
+            stage.chmod(0o777 & ~_umask())  # mkdtemp makes 0700; a results folder is ordinary
+        except OSError as err:
+            raise OutputError(f"cannot create a folder beside {str(final)!r}: "
+                              f"{err.strerror or err}") from None
         yield stage
         files = sorted(str(p.relative_to(stage)) for p in stage.rglob("*") if p.is_file())
         manifest = {"written_by": "auv_gym", "finished_utc": time.strftime(
@@ -100,7 +102,8 @@ def staged_dir(final: str | os.PathLike[str], *,
         atomic_write(stage / MANIFEST, json.dumps(manifest, indent=2) + "\n")
         _switch_in(stage, final.absolute())
     except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
         raise
 
 
