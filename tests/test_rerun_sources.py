@@ -411,3 +411,35 @@ def test_evaluate_rerun(capsys, tmp_path):
         assert_episode(r, pts, tr, prefix=f"episode-{k}")
     rc, out, err = run_cli(capsys, [*argv, "--rerun", str(path), "--rerun-episodes", "4"])
     assert rc == 2 and "--rerun-episodes" in err and out == ""
+
+
+def test_track_recording_draws_the_reference_and_its_path(tmp_path):
+    """AUVTrack-v0's reference point per step and its whole path, in segments too: the
+    oracle is the env's own ``info["reference_position"]``."""
+    env = gym.make("AUVTrack-v0", render_mode="rerun", rerun_dir=tmp_path,
+                   rerun_flush_every=7, max_episode_steps=25)
+    _, info = env.reset(seed=3)
+    refs = [info["reference_position"]]
+    for _ in range(25):
+        *_, info = env.step(np.zeros(6, np.float32))
+        refs.append(info["reference_position"])
+    env.reset(seed=4)  # the truncated episode is written at the next reset
+    env.close()
+    path = env.unwrapped.recordings[0]
+    assert_verifies(path)
+    ref = np.array(refs)
+    assert np.ptp(ref[:, 0]) > 0.5  # the reference moves: a test that can fail
+    r = rl.RecordingReader(path)
+    s, pts = r.component("world/reference", "Points3D:positions")
+    np.testing.assert_array_equal(s, np.arange(26))
+    np.testing.assert_allclose(np.array(pts)[:, 0], ref, rtol=1e-6, atol=1e-6)
+    strip = r.static("world/reference_path", "LineStrips3D:strips")
+    np.testing.assert_allclose(np.array(strip[0]), ref, rtol=1e-6, atol=1e-6)
+    # a task without a reference logs none
+    env = gym.make(ENV_ID, render_mode="rerun", rerun_dir=tmp_path / "s", max_episode_steps=3)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.zeros(6, np.float32))
+    env.reset(seed=1)
+    env.close()
+    assert "world/reference" not in rl.RecordingReader(env.unwrapped.recordings[0]).entity_paths()

@@ -223,7 +223,8 @@ def keep_episodes(env: Any, k: int) -> Any:
     def points(obs: Any, info: dict[str, Any]) -> dict[str, Any]:
         return {"time": info["time"], "state": info["state"],
                 "obs": np.asarray(obs, dtype=np.float64),
-                "position_ned": info["position_ned"], "quaternion": info["quaternion"]}
+                "position_ned": info["position_ned"], "quaternion": info["quaternion"],
+                "reference_position": info.get("reference_position")}
 
     class KeepEpisodes(gym.Wrapper):
         def __init__(self) -> None:

@@ -138,7 +138,8 @@ class AUVEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._recorder is not None:  # ends (writes) an episode cut short first
             self._recorder.begin(time=info["time"], state=info["state"], obs=obs,
                                  position_ned=info["position_ned"],
-                                 quaternion=info["quaternion"])
+                                 quaternion=info["quaternion"],
+                                 reference_position=info.get("reference_position"))
         if self._frames is not None:
             self._frames.reset()
             self._frames.add(info["state"], info["position_ned"], info["quaternion"],
@@ -161,7 +162,8 @@ class AUVEnv(gym.Env[np.ndarray, np.ndarray]):
             self._recorder.step(action=core.clipped[0].copy(), reward=reward, tau=info["tau"],
                                 time=info["time"], state=info["state"], obs=obs,
                                 position_ned=info["position_ned"],
-                                quaternion=info["quaternion"])
+                                quaternion=info["quaternion"],
+                                reference_position=info.get("reference_position"))
             if terminated:
                 self._recorder.end()
         if self._frames is not None:

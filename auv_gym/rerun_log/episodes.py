@@ -32,7 +32,8 @@ class EpisodeBuffer:
     arrays are allocated when a key is first seen and grow by doubling.
 
     Point keys (one row at :meth:`start` and one per :meth:`step`): ``time``, ``state``,
-    ``obs``, ``position_ned``, ``quaternion`` (w, x, y, z). Transition keys (one row per
+    ``obs``, ``position_ned``, ``quaternion`` (w, x, y, z), ``reference_position`` (the
+    tracking task's reference point in NED). Transition keys (one row per
     :meth:`step`): ``action``, ``reward``, ``tau``. A key given once must be given every time.
 
     Example (inside an env with ``render_mode="rerun"``)::
@@ -47,7 +48,7 @@ class EpisodeBuffer:
             self._rr_buffer.log(rec)
     """
 
-    POINT_KEYS = ("time", "state", "obs", "position_ned", "quaternion")
+    POINT_KEYS = ("time", "state", "obs", "position_ned", "quaternion", "reference_position")
     TRANSITION_KEYS = ("action", "reward", "tau")
 
     def __init__(self, capacity: int = 512) -> None:
@@ -152,6 +153,7 @@ class EpisodeBuffer:
         log_episode(rec, a.get("time"), a.get("state"), actions=act, tau=a.get("tau"),
                     rewards=a.get("reward"), observations=obs,
                     positions_ned=a.get("position_ned"), quaternions=a.get("quaternion"),
+                    reference_positions_ned=a.get("reference_position"),
                     first_point=first_point, **kwargs)
 
 

@@ -20,6 +20,8 @@ from auv_gym.rerun_log._base import (
     AUV_VELOCITY,
     BODY_HALF_SIZES,
     OBS,
+    REFERENCE,
+    REFERENCE_PATH,
     REWARD,
     STATE,
     TRAIL,
@@ -126,6 +128,7 @@ def log_episode(
     observations: npt.ArrayLike | None = None,
     positions_ned: npt.ArrayLike | None = None,
     quaternions: npt.ArrayLike | None = None,
+    reference_positions_ned: npt.ArrayLike | None = None,
     steps: npt.ArrayLike | None = None,
     step_offset: int = 0,
     prefix: str = "",
@@ -155,6 +158,10 @@ def log_episode(
             ``world/trail``.
         quaternions: (T+1, 4) attitude body→NED, scalar first ``(w, x, y, z)`` (the env's
             convention; reordered to Rerun's ``(x, y, z, w)`` here).
+        reference_positions_ned: (T+1, 3) the reference the vehicle follows (``AUVTrack-v0``'s
+            ``info["reference_position"]``) → a marker ``world/reference`` per time point and
+            the reference path so far as one static strip ``world/reference_path`` (sent
+            again with each segment, so the finished file holds the whole path).
         steps: (T+1,) integer step of each point (default ``0 … T``).
         step_offset: Added to ``steps`` (several episodes in one recording).
         prefix: Entity prefix for the whole tree (e.g. ``"episode/3"``).
@@ -176,7 +183,8 @@ def log_episode(
     rr = _rr()
     stream = _stream(rec)
     point_arrays = {"times": times, "states": states, "observations": observations,
-                    "positions_ned": positions_ned, "quaternions": quaternions}
+                    "positions_ned": positions_ned, "quaternions": quaternions,
+                    "reference_positions_ned": reference_positions_ned}
     n = None
     for a in point_arrays.values():
         if a is not None:
@@ -254,6 +262,17 @@ def log_episode(
         if send_transitions:
             _send_scalar(stream, ent, idx_to, r[q0:])
 
+    if reference_positions_ned is not None:
+        ref = _as_2d("reference_positions_ned", reference_positions_ned, n, 3)
+        if style:
+            stream.log(_join(prefix, REFERENCE), rr.Points3D.from_fields(
+                colors=[(120, 255, 90)], radii=[-7.0], labels=["reference"]),
+                static=True, strict=True)
+        stream.send_columns(_join(prefix, REFERENCE), indexes=idx,
+                            columns=rr.Points3D.columns(positions=ref[p0:]), strict=True)
+        # wider than the vehicle's trail and translucent, so the trail stays visible on it
+        stream.log(_join(prefix, REFERENCE_PATH), rr.LineStrips3D(
+            [ref], colors=[(120, 255, 90, 140)], radii=[-4.0]), static=True, strict=True)
     if positions_ned is None and quaternions is None:
         return
     if style:
