@@ -15,7 +15,7 @@ the xoshiro256++ stream whose state is the words ``4p .. 4p+3`` of
 (per step: ξ1..ξ6 for Euler–Maruyama, ξ1..ξ6 then ζ1..ζ6 for SRA1). So a path is a
 function of (seed, p) alone, whatever the thread count or n_paths.
 
-Two alternatives are kept for the benchmarks (``scripts/bench_sde.py``), tested, and used
+Three alternatives are kept for the benchmarks (``scripts/bench_sde.py``), tested, and used
 by nothing else:
 
 - **Box–Muller across SIMD lanes** (:func:`fill_lanes_bm`; Box & Muller, Ann. Math.
@@ -36,6 +36,17 @@ by nothing else:
   project's machine it was slower than the scalar ziggurat (measured; a lane-wise
   ziggurat was slower still: its table look-ups become AVX-512 gathers, about 3 ns per
   gathered entry here).
+- **Inversion across SIMD lanes** (:func:`fill_lanes_inv`, :func:`normal_inv`): z = ±Φ⁻¹(p)
+  by Wichura's AS241 (PPND16, Appl. Statist. 37 (1988); R's ``qnorm``; relative error
+  below 2e-15 against scipy's ``ndtri``, tested), Horner with FMA. One 64-bit output per
+  normal: the top bit is the sign and p = (⌊r / 2¹¹⌋ mod 2⁵² + ½) 2⁻⁵³ ∈ (0, ½), so
+  |z| ≤ -Φ⁻¹(2⁻⁵⁴) = 8.29 and a stream's n-th normal is a function of its n-th output
+  alone, whatever the block shape. Pass 1 runs the central rational (|p - ½| ≤ 0.425,
+  85 % of draws: FMAs and one division) for every lane; the tail entries are compacted
+  and evaluated contiguously (vectorized :func:`log_unit`, sqrt, one rational). Not the
+  kernels' generator: on this project's machine it costs about 1.8× the scalar ziggurat
+  per normal (``scripts/bench_sde.py --only generators``), the central rational alone
+  more than the ziggurat's whole draw.
 - **xoshiro256** with the same ziggurat** (:func:`draw_normals_starstar`): the previous
   generator (one stream per chunk of paths), the benchmarks' baseline.
 
@@ -460,4 +471,175 @@ def draw_normals_starstar(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[
     for i in range(n):
         out[i], s0, s1, s2, s3 = normal_ss(s0, s1, s2, s3)
     state[0], state[1], state[2], state[3] = s0, s1, s2, s3
+    return out
+
+
+# --- Inversion across SIMD lanes: z = Φ⁻¹(u), Wichura's AS241 (the measured candidate) ---
+@intrinsic
+def fma(typingctx, a, b, c):  # type: ignore[no-untyped-def]
+    """a·b + c rounded once (llvm.fma.f64: the FMA instruction, exact on every target)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+# Wichura (1988), Algorithm AS 241 (PPND16), Appl. Statist. 37, 477-484: coefficients of
+# the three rational functions, constant term first (R's qnorm uses the same).
+_AS_A = (3.3871328727963666080e0, 1.3314166789178437745e2, 1.9715909503065514427e3,
+         1.3731693765509461125e4, 4.5921953931549871457e4, 6.7265770927008700853e4,
+         3.3430575583588128105e4, 2.5090809287301226727e3)
+_AS_B = (1.0, 4.2313330701600911252e1, 6.8718700749205790830e2, 5.3941960214247511077e3,
+         2.1213794301586595867e4, 3.9307895800092710610e4, 2.8729085735721942674e4,
+         5.2264952788528545610e3)
+_AS_C = (1.42343711074968357734e0, 4.63033784615654529590e0, 5.76949722146069140550e0,
+         3.64784832476320460504e0, 1.27045825245236838258e0, 2.41780725177450611770e-1,
+         2.27238449892691845833e-2, 7.74545014278341407640e-4)
+_AS_D = (1.0, 2.05319162663775882187e0, 1.67638483018380384940e0, 6.89767334985100004550e-1,
+         1.48103976427480074590e-1, 1.51986665636164571966e-2, 5.47593808499534494600e-4,
+         1.05075007164441684324e-9)
+_AS_E = (6.65790464350110377720e0, 5.46378491116411436990e0, 1.78482653991729133580e0,
+         2.96560571828504891230e-1, 2.65321895265761230930e-2, 1.24266094738807843860e-3,
+         2.71155556874348757815e-5, 2.01033439929228813265e-7)
+_AS_F = (1.0, 5.99832206555887937690e-1, 1.36929880922735805310e-1,
+         1.48753612908506148525e-2, 7.86869131145613259100e-4, 1.84631831751005468180e-5,
+         1.42151175831644588870e-7, 2.04426310338993978564e-15)
+_TWO_M53H = 2.0**-53
+
+
+@njit(inline="always")
+def _horner7(k, t):  # type: ignore[no-untyped-def]
+    """k[0] + k[1] t + … + k[7] t⁷ (Horner, one rounding per FMA)."""
+    return fma(fma(fma(fma(fma(fma(fma(k[7], t, k[6]), t, k[5]), t, k[4]), t, k[3]), t,
+                           k[2]), t, k[1]), t, k[0])
+
+
+@njit(inline="always")
+def inv_central(q):  # type: ignore[no-untyped-def]
+    """Φ⁻¹(½ + q) for |q| ≤ 0.425: q A(r) / B(r), r = 0.180625 - q² (AS241's first
+    region; no log, table or branch). Finite garbage outside the region."""
+    r = 0.180625 - q * q
+    return q * _horner7(_AS_A, r) / _horner7(_AS_B, r)
+
+
+@njit(inline="always")
+def inv_tail(p):  # type: ignore[no-untyped-def]
+    """Φ⁻¹(p) for 0 < p < 0.075 (AS241's tail regions, branch-free): r = √(-ln p), C/D
+    in r - 1.6 for r ≤ 5, E/F in r - 5 beyond (p < 1.4e-11), chosen by a select."""
+    r = math.sqrt(-log_unit(p))
+    far = r > 5.0
+    t = r - 5.0 if far else r - 1.6
+    num = fma(fma(fma(fma(fma(fma(fma(
+        _AS_E[7] if far else _AS_C[7], t, _AS_E[6] if far else _AS_C[6]), t,
+        _AS_E[5] if far else _AS_C[5]), t, _AS_E[4] if far else _AS_C[4]), t,
+        _AS_E[3] if far else _AS_C[3]), t, _AS_E[2] if far else _AS_C[2]), t,
+        _AS_E[1] if far else _AS_C[1]), t, _AS_E[0] if far else _AS_C[0])
+    den = fma(fma(fma(fma(fma(fma(fma(
+        _AS_F[7] if far else _AS_D[7], t, _AS_F[6] if far else _AS_D[6]), t,
+        _AS_F[5] if far else _AS_D[5]), t, _AS_F[4] if far else _AS_D[4]), t,
+        _AS_F[3] if far else _AS_D[3]), t, _AS_F[2] if far else _AS_D[2]), t,
+        _AS_F[1] if far else _AS_D[1]), t, 1.0)
+    return -(num / den)
+
+
+@njit(inline="always")
+def inv_half(r):  # type: ignore[no-untyped-def]
+    """(p, negative) of a 64-bit output r: p = (⌊r / 2¹¹⌋ mod 2⁵² + ½) 2⁻⁵³ ∈ (0, ½), a
+    uniform on the midpoints of a 2⁻⁵³ grid (exact, never 0 or ½), and the top bit."""
+    p = (np.float64(np.int64((r >> _U11) & _MASK52)) + 0.5) * _TWO_M53H
+    return p, (r >> _U63) != 0
+
+
+@njit(inline="always")
+def is_central(p):  # type: ignore[no-untyped-def]
+    """AS241's central region |p - ½| ≤ 0.425, tested on q = p - ½ (exact)."""
+    return p - 0.5 >= -0.425
+
+
+@njit(inline="always")
+def normal_inv(s0, s1, s2, s3):  # type: ignore[no-untyped-def]
+    """A standard normal by inversion (one xoshiro256++ output) and the new state:
+    z = ±Φ⁻¹(p), the sign the output's top bit (the scalar form of :func:`fill_lanes_inv`,
+    the same bits)."""
+    r, s0, s1, s2, s3 = next_pp(s0, s1, s2, s3)
+    p, neg = inv_half(r)
+    z = inv_central(p - 0.5) if is_central(p) else inv_tail(p)
+    return (-z if neg else z), s0, s1, s2, s3
+
+
+@njit(inline="always")
+def fill_lanes_inv(st, out, row0, nrows, pb, ti):  # type: ignore[no-untyped-def]
+    """``out[row0 + k, l]`` = stream l's next normal by inversion, for k < nrows, every l.
+
+    ``st`` (4, L) uint64 xoshiro256++ states (advanced); ``out`` (rows, L) C-contiguous;
+    ``pb`` (nrows·L,) float64 and ``ti`` (nrows·L,) int64 scratch. Pass 1, across the SIMD
+    lanes, no call, table or branch: the bits, p, and the central rational for every lane;
+    pass 2 compacts the ~15 % tail entries (p < 0.075) into ``pb[:n]`` (branch-free);
+    pass 3 evaluates the tail on them, contiguous (vectorized log of :func:`log_unit`,
+    sqrt, one rational); pass 4 scatters them back. Each normal uses exactly one output
+    of its stream, so a stream's numbers never depend on the block shape (the same bits as
+    :func:`normal_inv` in a scalar loop; FMA is exactly rounded in every lane).
+    """
+    L = st.shape[1]
+    a0, a1, a2, a3 = st[0], st[1], st[2], st[3]
+    for k in range(nrows):
+        o = out[row0 + k]
+        base = k * L
+        for l in range(L):
+            s0, s1, s2, s3 = a0[l], a1[l], a2[l], a3[l]
+            r, s0, s1, s2, s3 = next_pp(s0, s1, s2, s3)
+            a0[l], a1[l], a2[l], a3[l] = s0, s1, s2, s3
+            p, neg = inv_half(r)
+            z = inv_central(p - 0.5)
+            o[l] = -z if neg else z
+            pb[base + l] = -p if neg else p
+    flat = out[row0:row0 + nrows].reshape(nrows * L)
+    n = 0
+    for i in range(nrows * L):
+        v = pb[i]
+        pb[n] = v  # n <= i: a compaction in place
+        ti[n] = i
+        n += 0 if is_central(abs(v)) else 1
+    for j in range(n):
+        v = pb[j]
+        z = inv_tail(abs(v))
+        pb[j] = -z if v < 0.0 else z
+    for j in range(n):
+        flat[ti[j]] = pb[j]
+
+
+@njit(cache=True, error_model="numpy")
+def draw_lanes_inv(states: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.float64]:
+    """(n, L) normals by inversion of the L streams ``states`` (4, L), drawn across SIMD
+    lanes (:func:`fill_lanes_inv`, blocks of 64 rows)."""
+    L = states.shape[1]
+    out = np.empty((n, L))
+    rows = 64
+    pb = np.empty(rows * L)
+    ti = np.empty(rows * L, dtype=np.int64)
+    for k in range(0, n, rows):
+        fill_lanes_inv(states, out, k, min(rows, n - k), pb, ti)
+    return out
+
+
+@njit(cache=True)
+def draw_normals_inv(state: npt.NDArray[np.uint64], n: int) -> npt.NDArray[np.float64]:
+    """``n`` normals by inversion from one xoshiro256++ stream (scalar :func:`normal_inv`);
+    ``state`` advances."""
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
+    out = np.empty(n)
+    for i in range(n):
+        out[i], s0, s1, s2, s3 = normal_inv(s0, s1, s2, s3)
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
+    return out
+
+
+@njit(cache=True)
+def ppnd16(p: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Φ⁻¹(p) elementwise for 0 < p ≤ ½ with this module's AS241 (for testing)."""
+    out = np.empty_like(p)
+    for i in range(p.size):
+        out[i] = inv_central(p[i] - 0.5) if is_central(p[i]) else inv_tail(p[i])
     return out

@@ -23,11 +23,14 @@ Then, at 10⁵ paths, the random numbers alone: the RNG-limited ceiling of each 
 the normals the scheme needs, 6 or 12 per path-step, and summing them, with no other
 arithmetic: ``auv_gym._kernels.draw_only``) and each fast scheme's rate as a fraction of
 it, the two timed interleaved (best of max(3, repeat) rounds each); and the
-cost of one normal on all numba threads for three generators drawn the same way (chunks
+cost of one normal on all numba threads for the generators drawn the same way (chunks
 in parallel, 1,152 normals per fill): the kernels' xoshiro256++ + ziggurat (one stream per
 path, stream by stream), the previous xoshiro256** + ziggurat (one stream per chunk, the
-generator before this change), and xoshiro256++ + Box–Muller drawn across SIMD lanes
-(``auv_gym._rng.fill_lanes_bm``, the vectorized alternative).
+generator before), and the candidates drawn across SIMD lanes (64 streams advanced in one
+loop): the same ziggurat in two passes (:func:`fill_zig_two_pass`, the same numbers),
+inversion by Wichura's AS241 (``auv_gym._rng.fill_lanes_inv``), Box–Muller
+(``auv_gym._rng.fill_lanes_bm``), and the bits alone (the floor of any lane generator),
+with each one's speed-up over the kernels' generator (issue 16's target: >= 2x).
 
 ``--baseline DIR`` also times the fast EM and SRA1 paths (per CPU-second) of another
 tree (e.g. ``DIR`` = ``git archive <commit> auv_gym | tar -x -C DIR``) in a subprocess,
@@ -37,7 +40,8 @@ run. The load average is printed at the start and at the end (the machine may be
 Targets (from the project's issues): fast EM >= 6x the numpy EM loop, fast SRA1 >= 3x;
 EM and SRA1 >= 85% of their RNG-limited ceiling.
 
-Usage: ``python scripts/bench_sde.py [--quick] [--repeat K] [--baseline DIR]``
+Usage: ``python scripts/bench_sde.py [--quick] [--repeat K] [--baseline DIR]
+[--only generators]``
 """
 
 from __future__ import annotations
@@ -166,27 +170,118 @@ _per_chunk_columns = _per_chunk_lanes(_rng.fill_columns)
 #: xoshiro256++ + Box–Muller across 64 SIMD lanes
 _per_chunk_bm = _per_chunk_lanes(_rng.fill_lanes_bm)
 
+_U255, _U8, _U1 = np.uint64(255), np.uint64(8), np.uint64(1)
+_M52 = np.uint64((1 << 52) - 1)
 
-def generator_costs(total: int, repeat: int) -> dict[str, float]:
-    """ns per normal (wall, all numba threads) of the three generators, best of repeat,
-    interleaved; 64 parallel work items as the kernel's chunks."""
+
+@njit(inline="always")
+def fill_zig_two_pass(st, out, row0, nrows):  # type: ignore[no-untyped-def]
+    """The kernels' ziggurat in two passes per row (issue 16's fallback candidate): pass 1
+    across the L lanes with no branch (bits, layer index, the two table look-ups, which
+    the compiler makes AVX-512 gathers, the candidate and its accept test), pass 2 scalar
+    over the rejected lanes (~1.2 %), each continuing its own stream with the rare branch
+    at once. So every stream gets exactly :func:`auv_gym._rng.fill_columns`'s numbers
+    (checked in :func:`generator_costs`)."""
+    L = st.shape[1]
+    a0, a1, a2, a3 = st[0], st[1], st[2], st[3]
+    raw = np.empty(L, dtype=np.uint64)
+    for k in range(row0, row0 + nrows):
+        o = out[k]
+        nrej = 0
+        for l in range(L):
+            s0, s1, s2, s3 = a0[l], a1[l], a2[l], a3[l]
+            r, s0, s1, s2, s3 = _rng.next_pp(s0, s1, s2, s3)
+            a0[l], a1[l], a2[l], a3[l] = s0, s1, s2, s3
+            raw[l] = r
+            idx = np.intp(r & _U255)
+            r = r >> _U8
+            rabs = (r >> _U1) & _M52
+            x = np.float64(np.int64(rabs)) * _rng.ZIG_WI[idx]
+            o[l] = -x if (r & _U1) != 0 else x
+            nrej += 0 if rabs < _rng.ZIG_KI[idx] else 1
+        if nrej:
+            for l in range(L):
+                r = raw[l]
+                idx = np.intp(r & _U255)
+                r = r >> _U8
+                rabs = (r >> _U1) & _M52
+                if rabs >= _rng.ZIG_KI[idx]:
+                    o[l], a0[l], a1[l], a2[l], a3[l] = _rng._rare_pp(
+                        idx, rabs, (r & _U1) != 0, o[l], a0[l], a1[l], a2[l], a3[l])
+
+
+@njit(inline="always")
+def fill_bits_only(st, out, row0, nrows):  # type: ignore[no-untyped-def]
+    """The floor of every lane generator: xoshiro256++ across the lanes and a 53-bit
+    uniform, no normal transform (not normals: for the cost table only)."""
+    L = st.shape[1]
+    a0, a1, a2, a3 = st[0], st[1], st[2], st[3]
+    for k in range(row0, row0 + nrows):
+        o = out[k]
+        for l in range(L):
+            s0, s1, s2, s3 = a0[l], a1[l], a2[l], a3[l]
+            r, s0, s1, s2, s3 = _rng.next_pp(s0, s1, s2, s3)
+            a0[l], a1[l], a2[l], a3[l] = s0, s1, s2, s3
+            o[l] = np.float64(np.int64(r >> np.uint64(11))) * 2.0**-53
+
+
+@njit(inline="always")
+def fill_inv(st, out, row0, nrows):  # type: ignore[no-untyped-def]
+    """:func:`auv_gym._rng.fill_lanes_inv` with its scratch."""
+    pb = np.empty(nrows * st.shape[1])
+    ti = np.empty(nrows * st.shape[1], dtype=np.int64)
+    _rng.fill_lanes_inv(st, out, row0, nrows, pb, ti)
+
+
+#: the same ziggurat, two passes across 64 SIMD lanes
+_per_chunk_zig2 = _per_chunk_lanes(fill_zig_two_pass)
+#: xoshiro256++ + inversion (AS241) across 64 SIMD lanes
+_per_chunk_inv = _per_chunk_lanes(fill_inv)
+#: xoshiro256++ bits across 64 SIMD lanes (no normal transform)
+_per_chunk_bits = _per_chunk_lanes(fill_bits_only)
+
+KERNELS_GEN = "xoshiro256++ + ziggurat, per path (kernels)"
+
+
+@njit(error_model="numpy")
+def _draw_lanes(fill, st, n):  # type: ignore[no-untyped-def]
+    out = np.empty((n, st.shape[1]))
+    fill(st, out, 0, n)
+    return out
+
+
+def generator_costs(total: int, repeat: int) -> dict[str, tuple[float, float]]:
+    """(ns per normal by wall clock on all numba threads, CPU-ns per normal: process CPU
+    time per normal, the steadier figure on a shared machine) of the generators, best of
+    repeat each, interleaved; 64 parallel work items as the kernel's chunks. The two-pass
+    ziggurat is first checked to give the kernels' generator's numbers, bit for bit."""
     lanes = 64
     ss = stream_states(7, 64)
     cols = np.ascontiguousarray(stream_states(7, 64 * lanes).reshape(64, lanes, 4)
                                 .transpose(0, 2, 1))
+    a, b = cols[0].copy(), cols[0].copy()
+    if not np.array_equal(_draw_lanes(fill_zig_two_pass, a, 4000),
+                          _rng.draw_columns(b, 4000)) or not np.array_equal(a, b):
+        raise AssertionError("two-pass ziggurat differs from fill_columns")
     fills = max(1, total // (64 * FILL))
     fns = {"xoshiro256** + ziggurat, per chunk (before)": (_per_chunk_starstar, ss),
-           "xoshiro256++ + ziggurat, per path (kernels)": (_per_chunk_columns, cols),
-           "xoshiro256++ + Box-Muller, SIMD lanes": (_per_chunk_bm, cols)}
+           KERNELS_GEN: (_per_chunk_columns, cols),
+           "xoshiro256++ + ziggurat, two passes, SIMD lanes": (_per_chunk_zig2, cols),
+           "xoshiro256++ + inversion (AS241), SIMD lanes": (_per_chunk_inv, cols),
+           "xoshiro256++ + Box-Muller, SIMD lanes": (_per_chunk_bm, cols),
+           "xoshiro256++ bits alone, SIMD lanes (floor)": (_per_chunk_bits, cols)}
     for fn, st in fns.values():
         fn(st.copy(), 1)
-    best = dict.fromkeys(fns, np.inf)
+    best = {k: [np.inf, np.inf] for k in fns}
     for _ in range(repeat):
         for name, (fn, st) in fns.items():
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             fn(st.copy(), fills)
-            best[name] = min(best[name], time.perf_counter() - t0)
-    return {k: v / (64 * FILL * fills) * 1e9 for k, v in best.items()}
+            b = best[name]
+            b[0] = min(b[0], time.perf_counter() - t0)
+            b[1] = min(b[1], time.process_time() - c0)
+    return {k: (w / (64 * FILL * fills) * 1e9, c / (64 * FILL * fills) * 1e9)
+            for k, (w, c) in best.items()}
 
 
 def ceiling(n: int, steps: int, scheme: str, per_step: int,
@@ -248,10 +343,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="runs per figure, best kept (default 3; 1 with --quick)")
     ap.add_argument("--baseline", metavar="DIR", help="also time this tree's fast paths "
                     "(a directory holding an auv_gym package), interleaved")
+    ap.add_argument("--only", choices=("generators",), default=None,
+                    help="print only the generator table (ns per normal)")
     args = ap.parse_args(argv)
     repeat = max(1, args.repeat) if args.repeat else (1 if args.quick else 3)
     path_steps = 2_000_000 if args.quick else 10_000_000
 
+    if args.only == "generators":
+        _print_generators(path_steps, repeat)
+        print(f"end: {load()}")
+        return 0
     t0 = time.perf_counter()
     fast("em")(256, 10)
     fast("sra")(256, 10)
@@ -298,11 +399,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{rate / cap:.0%} of the ceiling by wall clock, {rate_cpu / cap_cpu:.0%} per "
               f"CPU-s (target >= 85%, judged per CPU-s, the steadier figure on a shared "
               f"machine: {'met' if rate_cpu / cap_cpu >= 0.85 else 'NOT met'})")
-    print("\nns per normal, all numba threads, best of", repeat)
-    costs = generator_costs(4 * path_steps, repeat)
-    ref = costs["xoshiro256** + ziggurat, per chunk (before)"]
-    for name, ns in costs.items():
-        print(f"  {name:<46} {ns:6.3f} ns  ({ref / ns:.2f}x the previous generator)")
+    _print_generators(path_steps, repeat)
     if args.baseline:
         print(f"\nbefore/after at {n} paths x {steps} steps, path-steps per CPU-s, "
               f"interleaved, best of {repeat}: baseline = {args.baseline}")
@@ -319,6 +416,24 @@ def main(argv: list[str] | None = None) -> int:
                   f"{aa / bb:.2f}")
     print(f"end: {load()}")
     return 0
+
+
+def _print_generators(path_steps: int, repeat: int) -> None:
+    print("\nns per normal: wall clock on all numba threads / process CPU time per normal "
+          f"(CPU-ns), best of {repeat} ({load()})")
+    costs = generator_costs(4 * path_steps, repeat)
+    ref = costs["xoshiro256** + ziggurat, per chunk (before)"][1]
+    kern = costs[KERNELS_GEN][1]
+    for name, (ns, cns) in costs.items():
+        print(f"  {name:<50} {ns:6.3f} ns {cns:6.3f} CPU-ns  ({ref / cns:.2f}x the previous "
+              f"generator, {kern / cns:.2f}x the kernels', per CPU-ns)")
+    cands = {k: v[1] for k, v in costs.items()
+             if k not in (KERNELS_GEN, "xoshiro256** + ziggurat, per chunk (before)")
+             and "floor" not in k}
+    win = min(cands, key=cands.__getitem__)
+    speed = kern / cands[win]
+    print(f"  target: a generator >= 2x faster per normal than the kernels' (per CPU-ns): "
+          f"best candidate {win} at {speed:.2f}x ({'met' if speed >= 2 else 'NOT met'})")
 
 
 def _cpu_timed(fn: Callable[[int, int], object], n: int, steps: int) -> float:

@@ -15,7 +15,9 @@ contract (``auv_gym.integrators.stream_states``), as the Monte Carlo kernel draw
   2 Φ(-c), with binomial z-scores;
 - cross-stream correlation of neighbouring streams (lag 0 and lag 1).
 
-``--generator bm`` checks the Box–Muller alternative instead. Prints a table; exit 0.
+``--generator bm`` checks the Box–Muller alternative instead, ``--generator inv`` the
+inversion one (Wichura's AS241 across SIMD lanes, ``auv_gym._rng.draw_lanes_inv``).
+Prints a table; exit 0.
 
 Usage: ``python scripts/check_rng.py [--draws 100000000] [--streams 1024]``
 """
@@ -38,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--draws", type=int, default=100_000_000)
     ap.add_argument("--streams", type=int, default=1024)
-    ap.add_argument("--generator", choices=("ziggurat", "bm"), default="ziggurat")
+    ap.add_argument("--generator", choices=("ziggurat", "bm", "inv"), default="ziggurat")
     ap.add_argument("--seed", type=int, default=2026)
     args = ap.parse_args(argv)
     L = args.streams
@@ -46,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     blocks = max(1, args.draws // (rows * L))
     n = blocks * rows * L
     st = np.ascontiguousarray(stream_states(args.seed, L).T)
-    draw = _rng.draw_columns if args.generator == "ziggurat" else _rng.draw_lanes_bm
+    draw = {"ziggurat": _rng.draw_columns, "bm": _rng.draw_lanes_bm,
+            "inv": _rng.draw_lanes_inv}[args.generator]
     edges = stats.norm.ppf(np.linspace(0, 1, 1001))[1:-1]
     grid = np.linspace(-6, 6, 10_001)
     tails = np.array([1.0, 2.0, 3.0, _rng.ZIG_R, 4.0, 4.5, 5.0])

@@ -1,14 +1,15 @@
 """The kernels' random numbers (auv_gym._rng): xoshiro256++ and xoshiro256** against their
 reference C code, the ziggurat's tables against numpy's, the N(0, 1) law of the kernels'
-generator and of the Box–Muller alternative (moments, KS, chi-square, tails), lane-wise
-fills against the scalar draw loop, independence across the per-path streams of the seed
-contract, and that a Monte Carlo path depends only on (seed, path index)."""
+generator and of the Box–Muller and inversion (AS241) alternatives (moments, KS,
+chi-square, tails), AS241 against scipy's independent ``ndtri``, lane-wise fills against
+the scalar draw loop, independence across the per-path streams of the seed contract, and
+that a Monte Carlo path depends only on (seed, path index)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy import stats
+from scipy import special, stats
 
 from auv_gym import _rng
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0
@@ -119,14 +120,19 @@ def test_box_muller_log_sin_cos_match_the_c_library() -> None:
     assert np.max(np.abs(cs - np.cos(x))) <= 2.3e-16
 
 
-@pytest.mark.parametrize("kind", ["columns", "bm"])
+_DRAWS = {"columns": (_rng.draw_columns, _rng.draw_normals),
+          "bm": (_rng.draw_lanes_bm, _rng.draw_normals_bm),
+          "inv": (_rng.draw_lanes_inv, _rng.draw_normals_inv)}
+
+
+@pytest.mark.parametrize("kind", ["columns", "bm", "inv"])
 def test_lanes_draw_each_streams_own_sequence(kind: str) -> None:
     """Every lane receives exactly its stream's scalar sequence (rare ziggurat branch
-    included), and its state advances as the scalar loop's does."""
+    included; inversion's tail pass included, over several 64-row blocks and a partial
+    one), and its state advances as the scalar loop's does."""
     st = np.ascontiguousarray(stream_states(11, 24).T)
     n = 3001 if kind == "bm" else 3000  # an odd Box–Muller fill drops one member
-    draw = _rng.draw_columns if kind == "columns" else _rng.draw_lanes_bm
-    one = _rng.draw_normals if kind == "columns" else _rng.draw_normals_bm
+    draw, one = _DRAWS[kind]
     lanes = st.copy()
     z = draw(lanes, n)
     for l in range(st.shape[1]):
@@ -135,6 +141,39 @@ def test_lanes_draw_each_streams_own_sequence(kind: str) -> None:
         np.testing.assert_array_equal(lanes[:, l], s)
     if kind == "columns":
         assert np.sum(np.abs(z) > _rng.ZIG_R) > 0  # the tail branch ran
+
+
+def test_inversion_matches_scipy_ndtri() -> None:
+    """AS241 (PPND16) as transcribed, FMA Horner, against scipy.special.ndtri (Cephes, an
+    independent implementation): relative error below 2e-15 from p = 2⁻⁵⁴ (the
+    generator's smallest p) to ½, through the region edges (0.075; r = 5 at p = e⁻²⁵)."""
+    rng = np.random.default_rng(1)
+    edge = np.array([0.075, np.exp(-25.0)])
+    p = np.concatenate([
+        rng.uniform(0.0, 0.5, 200_000), 2.0 ** -rng.uniform(1, 54, 100_000),
+        (np.arange(2000) + 0.5) * 2.0**-53, 0.5 - (np.arange(2000) + 0.5) * 2.0**-53,
+        edge, np.nextafter(edge, 0), np.nextafter(edge, 1)])
+    p = p[(p > 0) & (p < 0.5)]
+    z = _rng.ppnd16(p)
+    ref = special.ndtri(p)
+    assert np.max(np.abs(z / ref - 1.0)) < 2e-15
+    assert np.any(p < np.exp(-25.0)) and np.any((p < 0.075) & (p > np.exp(-25.0)))
+
+
+def test_inversion_follows_the_normal_law() -> None:
+    """The inversion generator's 1.28e6 draws from 64 path streams: moments, KS,
+    chi-square and tails (with 3, 4, 5 sigma), neighbouring lanes uncorrelated."""
+    z = _rng.draw_lanes_inv(np.ascontiguousarray(stream_states(2027, 64).T), 20_000)
+    _check_normal_law(z.ravel())
+    n = z.size
+    for c in (3.0, 4.0, 5.0):
+        p = 2 * stats.norm.sf(c)
+        assert abs(np.mean(np.abs(z) > c) - p) < N_SIGMA * np.sqrt(p * (1 - p) / n) + 1 / n
+    assert np.abs(z).max() < -special.ndtri(2.0**-54) + 1e-12  # the stated bound 8.29
+    m = z.shape[0]
+    for a, b in ((z[:, :-1], z[:, 1:]), (z[:-1, :-1], z[1:, 1:])):
+        r = np.array([np.corrcoef(a[:, i], b[:, i])[0, 1] for i in range(a.shape[1])])
+        assert np.all(np.abs(r) < N_SIGMA / np.sqrt(m))
 
 
 def test_path_streams_are_independent(columns: np.ndarray) -> None:
