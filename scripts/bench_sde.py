@@ -142,7 +142,7 @@ def _per_chunk_starstar(states, fills):  # type: ignore[no-untyped-def]
         for _ in range(fills):
             for i in range(FILL):
                 buf[i], s0, s1, s2, s3 = _rng.normal_ss(s0, s1, s2, s3)
-            acc[b] += buf[0]
+            acc[b] += buf.sum()  # every normal used: no store is dead code
     return acc.sum()
 
 
@@ -159,7 +159,7 @@ def _per_chunk_lanes(fill):  # type: ignore[no-untyped-def]
             buf = np.empty((FILL // st.shape[1], st.shape[1]))
             for _ in range(fills):
                 fill(st, buf, 0, buf.shape[0])
-                acc[b] += buf[0, 0]
+                acc[b] += buf.sum()  # every normal used: no store is dead code
         return acc.sum()
 
     return run
