@@ -133,33 +133,36 @@ FILL = 1152  # normals per fill in the generator comparison (EM's 4 steps x 6 x 
 
 
 @njit(parallel=True, cache=True)
-def _per_chunk_starstar(states, fills):  # type: ignore[no-untyped-def]
-    """The previous generator: one xoshiro256** stream per chunk, scalar ziggurat."""
+def _per_chunk_starstar(states, fills, bufs):  # type: ignore[no-untyped-def]
+    """The previous generator: one xoshiro256** stream per chunk, scalar ziggurat.
+    ``bufs`` (64, FILL): the caller's, so that no fill's stores are dead code."""
     acc = np.zeros(states.shape[0])
     for b in prange(states.shape[0]):
         s0, s1, s2, s3 = states[b, 0], states[b, 1], states[b, 2], states[b, 3]
-        buf = np.empty(FILL)
+        buf = bufs[b].reshape(FILL)
         for _ in range(fills):
             for i in range(FILL):
                 buf[i], s0, s1, s2, s3 = _rng.normal_ss(s0, s1, s2, s3)
-            acc[b] += buf.sum()  # every normal used: no store is dead code
+            acc[b] += buf[0]
     return acc.sum()
 
 
 def _per_chunk_lanes(fill):  # type: ignore[no-untyped-def]
     """A parallel loop over 64 work items, each filling (FILL // L, L) normals of its L
     streams (4, L) with ``fill`` (an ``_rng`` fill: ``fill_columns`` or
-    ``fill_lanes_bm``), ``fills`` times."""
+    ``fill_lanes_bm``), ``fills`` times, into the caller's ``bufs`` (64, FILL // L, L)
+    (memory the loop does not own, so that no fill's stores are dead code: with a local
+    buffer the compiler dropped the bits-alone fill's conversions)."""
 
     @njit(parallel=True, error_model="numpy")
-    def run(states, fills):  # type: ignore[no-untyped-def]
+    def run(states, fills, bufs):  # type: ignore[no-untyped-def]
         acc = np.zeros(states.shape[0])
         for b in prange(states.shape[0]):
             st = states[b].copy()
-            buf = np.empty((FILL // st.shape[1], st.shape[1]))
+            buf = bufs[b]
             for _ in range(fills):
                 fill(st, buf, 0, buf.shape[0])
-                acc[b] += buf.sum()  # every normal used: no store is dead code
+                acc[b] += buf[0, 0]
         return acc.sum()
 
     return run
@@ -270,13 +273,15 @@ def generator_costs(total: int, repeat: int) -> dict[str, tuple[float, float]]:
            "xoshiro256++ + inversion (AS241), SIMD lanes": (_per_chunk_inv, cols),
            "xoshiro256++ + Box-Muller, SIMD lanes": (_per_chunk_bm, cols),
            "xoshiro256++ bits alone, SIMD lanes (floor)": (_per_chunk_bits, cols)}
-    for fn, st in fns.values():
-        fn(st.copy(), 1)
+    bufs = {k: np.zeros((64, FILL)) if st is ss else np.zeros((64, FILL // lanes, lanes))
+            for k, (fn, st) in fns.items()}
+    for name, (fn, st) in fns.items():
+        fn(st.copy(), 1, bufs[name])
     best = {k: [np.inf, np.inf] for k in fns}
     for _ in range(repeat):
         for name, (fn, st) in fns.items():
             c0, t0 = time.process_time(), time.perf_counter()
-            fn(st.copy(), fills)
+            fn(st.copy(), fills, bufs[name])
             b = best[name]
             b[0] = min(b[0], time.perf_counter() - t0)
             b[1] = min(b[1], time.process_time() - c0)
