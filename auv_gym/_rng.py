@@ -44,7 +44,7 @@ by nothing else:
   alone, whatever the block shape. Pass 1 runs the central rational (|p - ½| ≤ 0.425,
   85 % of draws: FMAs and one division) for every lane; the tail entries are compacted
   and evaluated contiguously (vectorized :func:`log_unit`, sqrt, one rational). Not the
-  kernels' generator: on this project's machine it costs about 1.8× the scalar ziggurat
+  kernels' generator: on this project's machine it costs 1.6–1.8× the scalar ziggurat
   per normal (``scripts/bench_sde.py --only generators``), the central rational alone
   more than the ziggurat's whole draw.
 - **xoshiro256** with the same ziggurat** (:func:`draw_normals_starstar`): the previous
