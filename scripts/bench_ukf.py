@@ -1,9 +1,11 @@
 """Batched UKF predict vs filterpy's stock per-sigma-point loop, measured in one run.
 
 Both filters are the same :class:`auv_gym.estimators.BatchedUKF` (same sigma points,
-same RK4 flow of eq. 2, same Van Loan Q); ``batched=False`` only switches its process
-step back to filterpy's ``compute_process_sigmas`` loop, which calls ``fx(x, dt)`` once per
-sigma point. The measurement is :func:`auv_gym.estimators.timing.ukf_speedup` (shared with
+same RK4 flow of eq. 2, same Van Loan Q); ``batched=False`` switches its predict back to
+filterpy's stock ``predict``, whose ``compute_process_sigmas`` loop calls ``fx(x, dt)`` once
+per sigma point (the batched path: one vectorised flow of all points and the unscented
+transform as array products). The measurement is
+:func:`auv_gym.estimators.timing.ukf_speedup` (shared with
 ``auv-gym bench estimators``): it checks that both give the same prior, then times
 ``predict_to`` over many intervals (interleaved, median of repeats) and reports the ratio,
 for the whole predict and for the process model (``compute_process_sigmas``) alone.
@@ -51,8 +53,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  filterpy stock per-sigma loop : {out['stock_loop_us_per_predict']:9.1f} µs")
         print(f"  batched (one vectorised call) : {out['batched_us_per_predict']:9.1f} µs")
         print(f"  speed-up                      : {out['speedup']:9.2f}×")
-        print("  process model alone (compute_process_sigmas; the rest of predict — Van Loan "
-              "Q, sigma points, UT, checks — is shared):")
+        print("  process model alone (compute_process_sigmas: sigma points and their flow; "
+              "the rest of predict is Van Loan Q (shared), the UT and the checks):")
         print(f"    stock {out['stock_loop_us_per_process_model']:9.1f} µs, batched "
               f"{out['batched_us_per_process_model']:9.1f} µs, "
               f"speed-up {out['process_model_speedup']:.2f}×")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg.lapack import dpotrf as _potrf
 
 from auv_gym.dynamics import Array
 
@@ -26,11 +27,9 @@ def symmetrize(P: npt.ArrayLike) -> Array:
 
 def is_positive_definite(P: Array) -> bool:
     """True if a Cholesky factorization of the (square, finite) matrix succeeds."""
-    try:
-        np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
-        return False
-    return True
+    # LAPACK's dpotrf, the routine behind numpy.linalg.cholesky, called directly: the same
+    # test without numpy's per-call wrapping (this check runs after every filter step).
+    return _potrf(P, lower=1, clean=0)[1] == 0
 
 
 def repair_psd(

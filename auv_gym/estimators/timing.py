@@ -1,9 +1,11 @@
 """Batched UKF predict vs filterpy's stock per-sigma-point loop, measured side by side.
 
 Both filters are the same :class:`~auv_gym.estimators.ukf.BatchedUKF` (same sigma points,
-same RK4 flow of eq. 2, same Van Loan Q); ``batched=False`` only switches its process
-step back to filterpy's ``compute_process_sigmas`` loop, which calls ``fx(x, dt)`` once per
-sigma point. :func:`ukf_speedup` first checks that both give the same prior, then times
+same RK4 flow of eq. 2, same Van Loan Q); ``batched=False`` switches its predict back to
+filterpy's stock ``predict``, whose ``compute_process_sigmas`` loop calls ``fx(x, dt)`` once
+per sigma point (the batched path: one vectorised flow of all points and the unscented
+transform as array products). :func:`ukf_speedup` first checks that both give the same
+prior, then times
 ``predict_to`` over many intervals (the two interleaved, median of repeats, so a change
 of load on a shared machine hits both alike) and reports the ratio, for the whole predict
 and for the process model (``compute_process_sigmas``) alone. Used by

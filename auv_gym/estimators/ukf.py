@@ -11,8 +11,11 @@
 * **Process model, batched.** filterpy's ``compute_process_sigmas`` calls ``fx(x, dt)`` once
   per sigma point in a Python loop. Here it is overridden: all sigma points go through
   one vectorised RK4 integration of the deterministic drift ``dx/dt = a(x, tau)`` (eq. 2),
-  :func:`drift_rk4` on the (13, 6) array. ``batched=False`` keeps filterpy's stock loop
-  with the same RK4 per point, for the benchmark ``scripts/bench_ukf.py``.
+  :func:`drift_rk4` on the (13, 6) array; the unscented transform of the predict and the
+  update (a reading of state components) are whole-array products instead of filterpy's
+  per-point loops, equal to filterpy's to round-off. ``batched=False`` keeps filterpy's
+  stock ``predict`` and ``update`` (the per-point ``fx`` loop, the same RK4 per point),
+  for the benchmark ``scripts/bench_ukf.py``.
 * **Process noise, integrated.** Over an interval Δ the noise enters as
   ``Q = ∫₀^Δ e^{J s} b bᵀ e^{Jᵀ s} ds`` with J = ∂a/∂x at the prior mean (the local
   linearization of the SDE eq. 3), computed exactly for that J by Van Loan's matrix
@@ -49,6 +52,7 @@ import numpy as np
 import numpy.typing as npt
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from numba import njit
+from scipy.linalg.lapack import dpotrf as _potrf
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift, jacobian
 from auv_gym.estimators.base import Estimator
@@ -103,53 +107,66 @@ def process_noise(J: npt.ArrayLike, Qc: npt.ArrayLike, dt: float) -> Array:
     return _van_loan(J, Qc, dt, with_phi=False)[1]
 
 
-def _expm_series(A: Array, n_terms: int) -> Array:
-    out = np.eye(A.shape[0])
-    term = out
-    for k in range(1, n_terms + 1):
-        term = term @ A * (1.0 / k)
-        out = out + term
-    return out
-
-
 @njit(cache=True)
-def _q_series(Jh: Array, X0: Array, n_terms: int) -> Array:  # pragma: no cover (numba)
-    """Σ_{k=0}^{n_terms} h^{k+1}/(k+1)! L^k(Qc) with X0 = Qc h, Jh = J h (compiled: this
-    sum is most of the shared cost of a UKF predict)."""
-    X = X0.copy()
-    Q = X0.copy()
-    for k in range(1, n_terms + 1):
-        JX = Jh @ X
-        X = (JX + JX.T) * (1.0 / (k + 1))
-        Q = Q + X
-    return Q
+def _van_loan_kernel(J: Array, Qc: Array, dt: float,
+                     with_phi: bool) -> tuple[Array, Array]:  # pragma: no cover (numba)
+    """Van Loan's Φ and Q by the series and doubling of :func:`van_loan`, compiled (one
+    call: this is most of the shared cost of a UKF predict).
 
-
-def _van_loan(J: npt.ArrayLike, Qc: npt.ArrayLike, dt: float,
-              with_phi: bool) -> tuple[Array | None, Array]:
-    J = np.asarray(J, dtype=np.float64)
-    Qc = np.asarray(Qc, dtype=np.float64)
-    dt = float(dt)
-    if not (math.isfinite(dt) and dt >= 0):
-        raise ValueError(f"dt must be finite and >= 0, got {dt}")
-    norm = float(np.max(np.sum(np.abs(J), axis=0))) * dt
-    s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
-    h = dt / 2**s
+    ‖J‖₁ dt picks the doubling count s (‖J‖₁ h ≤ 1/4 for h = dt/2ˢ); the terms of the
+    series shrink like (‖J‖₁ h)^k / k! relative to the first (≈ the sum), so it stops once
+    they fall below the unit round-off 2⁻⁵³, where adding them no longer changes the sum.
+    Φ is only formed if asked for or if doubling needs it (else the identity is returned).
+    """
+    n = J.shape[0]
+    norm = 0.0
+    for j in range(n):
+        col = 0.0
+        for i in range(n):
+            col += abs(J[i, j])
+        norm = max(norm, col)
+    norm *= dt
+    if not math.isfinite(norm):  # a non-finite J: NaN out, the estimator rolls back
+        nan = np.full((n, n), np.nan)
+        return nan, nan.copy()
+    s = 0
+    if norm > 0.25:
+        s = max(0, int(math.ceil(math.log2(norm / 0.25))))  # noqa: RUF046 (numba types)
+    h = dt / 2.0**s
     Jh = J * h
-    # Terms shrink like (‖J‖₁ h)^k / k! relative to the first (≈ the sum); stop once they
-    # fall below the unit round-off 2⁻⁵³, where adding them no longer changes the sum.
-    a = norm / 2**s
+    a = norm / 2.0**s
     n_terms, size = 1, 1.0
     while size > 2.0**-53 and n_terms < 30:
         n_terms += 1
         size *= a / n_terms
-    Q = _q_series(np.ascontiguousarray(Jh), np.ascontiguousarray(Qc * h), n_terms)
-    Phi = _expm_series(Jh, n_terms) if (with_phi or s > 0) else None
-    for _ in range(s):
-        assert Phi is not None
-        Q = Phi @ Q @ Phi.T + Q
+    # Q(h) = Σ_{k≥0} h^{k+1}/(k+1)! L^k(Qc), L(X) = J X + X Jᵀ (X_k = h L(X_{k-1})/(k+1)).
+    X = Qc * h
+    Q = X.copy()
+    for k in range(1, n_terms + 1):
+        JX = Jh @ X
+        X = (JX + JX.T) * (1.0 / (k + 1))
+        Q = Q + X
+    Phi = np.eye(n)
+    if with_phi or s > 0:  # Φ(h) = Σ (J h)^k / k!
+        term = np.eye(n)
+        for k in range(1, n_terms + 1):
+            term = (term @ Jh) * (1.0 / k)
+            Phi = Phi + term
+    for _ in range(s):  # Q(2h) = Φ(h) Q(h) Φ(h)ᵀ + Q(h), Φ(2h) = Φ(h)²
+        Q = Phi @ Q @ np.ascontiguousarray(Phi.T) + Q
         Phi = Phi @ Phi
     return Phi, 0.5 * (Q + Q.T)
+
+
+def _van_loan(J: npt.ArrayLike, Qc: npt.ArrayLike, dt: float,
+              with_phi: bool) -> tuple[Array | None, Array]:
+    J = np.ascontiguousarray(J, dtype=np.float64)
+    Qc = np.ascontiguousarray(Qc, dtype=np.float64)
+    dt = float(dt)
+    if not (math.isfinite(dt) and dt >= 0):
+        raise ValueError(f"dt must be finite and >= 0, got {dt}")
+    Phi, Q = _van_loan_kernel(J, Qc, dt, with_phi)
+    return (Phi if with_phi else None), Q
 
 
 class VectorMerwePoints(MerweScaledSigmaPoints):
@@ -163,9 +180,19 @@ class VectorMerwePoints(MerweScaledSigmaPoints):
         x = np.asarray(x, dtype=np.float64).reshape(-1)
         if x.size != self.n:
             raise ValueError(f"expected size(x) {self.n}, but size is {x.size}")
-        lam = self.alpha**2 * (self.n + self.kappa) - self.n
-        U = np.linalg.cholesky((lam + self.n) * np.atleast_2d(P)).T
-        return np.concatenate([x[None, :], x + U, x - U])
+        n = self.n
+        lam = self.alpha**2 * (n + self.kappa) - n
+        # LAPACK's Cholesky (the routine numpy.linalg.cholesky calls) without numpy's
+        # per-call wrapping: the lower factor L, U = Lᵀ.
+        L, info = _potrf((lam + n) * np.atleast_2d(P), lower=1, clean=1)
+        if info != 0:
+            raise np.linalg.LinAlgError("sigma points: P is not positive definite")
+        U = L.T
+        out = np.empty((2 * n + 1, n))
+        out[0] = x
+        np.add(x, U, out=out[1:n + 1])
+        np.subtract(x, U, out=out[n + 1:])
+        return out
 
 
 def merwe_points(alpha: float = 1.0, beta: float = 2.0,
@@ -236,8 +263,9 @@ class BatchedUKF(Estimator, UnscentedKalmanFilter):
         tau: constant forces and moments, shape (6,).
         alpha, beta, kappa: Merwe scaled sigma-point parameters.
         max_step: largest RK4 step of the sigma-point flow, s.
-        batched: True: one vectorised RK4 call for all sigma points; False: filterpy's
-            stock per-sigma-point ``fx`` loop (same RK4, same Q), for benchmarking.
+        batched: True: one vectorised RK4 call for all sigma points, the unscented
+            transforms as array products; False: filterpy's stock ``predict`` (its
+            per-sigma-point ``fx`` loop, same RK4, same Q) and ``update``, for benchmarking.
         name: report label.
     """
 
@@ -260,6 +288,9 @@ class BatchedUKF(Estimator, UnscentedKalmanFilter):
         UnscentedKalmanFilter.__init__(self, dim_x=STATE_DIM, dim_z=3, dt=0.02, hx=hx,
                                        fx=fx, points=merwe_points(alpha, beta, kappa))
         self.name = name
+        #: Wc as a column: the batched unscented transform's weighting of the residuals.
+        self._Wc_col = np.asarray(self.Wc, dtype=np.float64)[:, None]
+        self._stale_sigmas = True
 
     def compute_process_sigmas(self, dt, fx=None, **fx_args):  # type: ignore[no-untyped-def]
         """Sigma points of N(x, P) through the flow over ``dt``: one batched RK4 call."""
@@ -274,28 +305,87 @@ class BatchedUKF(Estimator, UnscentedKalmanFilter):
         self.flow_points = (sigmas, self.sigmas_f)
         return None
 
+    def predict(self, dt=None, UT=None, fx=None, **fx_args):  # type: ignore[no-untyped-def]
+        """filterpy's ``predict``; batched, as a few array operations (same numbers).
+
+        The stock path (``batched=False``) and any call with its own ``UT`` or ``fx`` run
+        filterpy's ``UnscentedKalmanFilter.predict`` unchanged. The batched path computes
+        the same unscented transform (x = Σ Wmᵢ χᵢ, P = Σ Wcᵢ (χᵢ - x)(χᵢ - x)ᵀ + Q, the
+        products in filterpy's order, so the prior is bitwise filterpy's) and skips
+        filterpy's regeneration of the sigma points from the prior: they are drawn from
+        the current belief when an update needs them (:meth:`_update`), so consecutive
+        predicts (the 50 Hz gyro schedule between DVL readings) factor P once each.
+        """
+        if not self.batched or UT is not None or fx is not None or fx_args:
+            UnscentedKalmanFilter.predict(self, dt, UT, fx, **fx_args)
+            self._stale_sigmas = False
+            return
+        self.compute_process_sigmas(self._dt if dt is None else dt)
+        sf = self.sigmas_f
+        x = np.dot(self.Wm, sf)
+        d = sf - x
+        P = np.dot(d.T, self._Wc_col * d)
+        P += self.Q
+        self.x, self.P = x, P
+        self.x_prior, self.P_prior = x.copy(), P.copy()
+        self._stale_sigmas = True
+
     def _reset(self, x0: Array, P0: Array) -> None:
         self.x, self.P = x0, P0
         self.x_prior, self.P_prior = x0.copy(), P0.copy()
         self.x_post, self.P_post = x0.copy(), P0.copy()
+        self._stale_sigmas = True
 
     def _predict(self, dt: float) -> None:
         """Q by Van Loan at the prior mean, then filterpy's predict (batched sigma flow)."""
         self.Q = process_noise(jacobian(self.x, self.params), self.Qc, dt)
-        UnscentedKalmanFilter.predict(self, dt=dt)
+        self.predict(dt=dt)
 
     def _update(self, sensor: Sensor, z: Array) -> tuple[Array, Array]:
         idx = list(sensor.indices)
         self._dim_z = sensor.dim
-        UnscentedKalmanFilter.update(self, z, R=sensor.R, hx=lambda s: s[idx])
+        if self._stale_sigmas:  # the points of the current belief (see predict)
+            self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
+        if self.batched:
+            self._linear_update(z, idx, sensor.R)
+        else:
+            UnscentedKalmanFilter.update(self, z, R=sensor.R, hx=lambda s: s[idx])
         self._stale_sigmas = True
         return np.asarray(self.y, dtype=np.float64), np.asarray(self.S, dtype=np.float64)
+
+    def _linear_update(self, z: Array, idx: list[int], R: Array) -> None:
+        """filterpy's ``update`` for a reading of the state components ``idx``, batched.
+
+        The same equations as ``UnscentedKalmanFilter.update`` (its unscented transform of
+        the points' images, zp = Σ Wmᵢ hᵢ, S = Σ Wcᵢ (hᵢ - zp)(hᵢ - zp)ᵀ + R, the cross
+        covariance Pxz = Σ Wcᵢ (χᵢ - x)(hᵢ - zp)ᵀ, K = Pxz S⁻¹, x + K (z - zp),
+        P - K S Kᵀ) as whole-array products instead of its per-point loops of ``hx`` and
+        outer products: equal to round-off (a test), and filterpy's attributes (``y``,
+        ``S``, ``SI``, ``K``, ``sigmas_h``, ``x_post``, ``P_post``) are set as it sets them.
+        """
+        sf = self.sigmas_f
+        sh = sf[:, idx]
+        zp = np.dot(self.Wm, sh)
+        dz = sh - zp
+        wdz = self._Wc_col * dz
+        S = np.dot(dz.T, wdz)
+        S += R
+        SI = np.linalg.inv(S)
+        Pxz = np.dot((sf - self.x).T, wdz)
+        K = np.dot(Pxz, SI)
+        y = z - zp
+        self.sigmas_h, self.S, self.SI, self.K, self.y = sh, S, SI, K, y
+        self.x = self.x + np.dot(K, y)
+        self.P = self.P - np.dot(K, np.dot(S, K.T))
+        self.z = z.copy()
+        self.x_post, self.P_post = self.x.copy(), self.P.copy()
+        self._log_likelihood = self._likelihood = self._mahalanobis = None
 
     def _set_belief(self, x: Array, P: Array, changed: bool) -> None:
         super()._set_belief(x, P, changed)
         # After an update (or a repair) the sigma points must be those of the current
-        # belief, for a second update at the same instant; filterpy's predict has
-        # already regenerated them from its prior.
-        if changed or getattr(self, "_stale_sigmas", True):
-            self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
-            self._stale_sigmas = False
+        # belief, for a second update at the same instant: :meth:`_update` draws them
+        # again when they are stale (filterpy's stock predict has already regenerated
+        # them from its prior).
+        if changed:
+            self._stale_sigmas = True
