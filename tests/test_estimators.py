@@ -215,6 +215,39 @@ def test_batched_ukf_equals_filterpy_stock_loop():
                                atol=1e-15)
 
 
+def test_batched_ukf_step_equals_filterpys_stock_predict_and_update_from_a_wide_belief():
+    # One predict and two readings at the same instant (DVL, then gyro) from a wide,
+    # correlated belief, where the unscented transform's round-off is largest: the batched
+    # array products against filterpy's own predict/update loops (the stock path).
+    sc = scenario("paper-high")
+    rng = np.random.default_rng(11)
+    A = rng.standard_normal((6, 6)) * 0.1
+    P0 = A @ A.T + 1e-3 * np.eye(6)
+    fast = BatchedUKF(sc.params, sc.noise, sc.tau_array, batched=True)
+    stock = BatchedUKF(sc.params, sc.noise, sc.tau_array, batched=False)
+    out = {}
+    for f in (fast, stock):
+        f.reset(PAPER_X0, P0)
+        f.predict_to(0.5)
+        prior = (f.x.copy(), f.P.copy())
+        i1 = f.update(dvl(), np.array([0.05, 0.01, 0.02]))
+        i2 = f.update(gyro(), np.array([0.2, -0.15, 0.1]))
+        out[f.batched] = (prior, f.x.copy(), f.P.copy(), i1, i2)
+    (pa, xa, Pa, a1, a2), (pb, xb, Pb, b1, b2) = out[True], out[False]
+    np.testing.assert_array_equal(pa[0], pb[0])  # the prior: filterpy's order, bitwise
+    np.testing.assert_array_equal(pa[1], pb[1])
+    scale = np.abs(pb[1]).max()  # P - K S Kᵀ cancels from the prior's size
+    np.testing.assert_allclose(xa, xb, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(Pa, Pb, rtol=0, atol=1e-13 * scale)
+    for u, v in ((a1, b1), (a2, b2)):
+        assert u.nis == pytest.approx(v.nis, rel=1e-12)
+        assert u.log_likelihood == pytest.approx(v.log_likelihood, rel=1e-12)
+    assert np.abs(xa - pa[0]).max() > 1e-3  # the readings moved the belief
+    # A non-finite Jacobian gives a NaN Q (the estimator then rolls back), never a hang.
+    _, Q = van_loan(np.full((6, 6), np.inf), np.eye(6), 0.1)
+    assert np.isnan(Q).all()
+
+
 def test_ekf_predict_is_eq5_and_update_is_filterpys_joseph_form():
     sc = scenario("paper-high")
     ekf = ContinuousDiscreteEKF(sc.params, sc.noise, sc.tau_array)
