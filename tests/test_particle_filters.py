@@ -273,3 +273,20 @@ def test_rts_smoothers_are_consistent_beat_their_filters_and_agree(easy_truth):
     want = evaluate(rts_ekf(run_estimator(make_estimator("ekf2", sc), one), sc), one,
                     t_min=t_min)
     np.testing.assert_array_equal(res.metrics["ekf2-rts"].rmse, want.rmse)
+
+
+def test_fast_tumble_separates_the_gaussian_filters_from_the_rbpf():
+    # fast-tumble (ω prior σ 1 rad/s, DVL alone at 1 Hz): between two readings v turns by
+    # up to radians about a poorly known axis. The Gaussian filters leave the χ² bounds
+    # by far; the RBPF, exact as its particles grow, stays near them with a lower RMSE.
+    sc = bench_scenario("fast-tumble")
+    assert sc.sensors.gyro is None and sc.sensors.dvl.rate_hz == 1.0
+    truth = simulate_truth(sc.replace(t_end=4.0), 6, seed=2)
+    lo, hi = chi2_bounds(6, truth.n_runs, 0.99)
+    m = {name: evaluate(run_estimator(make_estimator(name, truth.scenario, **kw), truth),
+                        truth, t_min=1.0)
+         for name, kw in (("ekf2", {}), ("ukf", {}),
+                          ("rbpf", {"n_particles": 500, "seed": 4}))}
+    assert m["ekf2"].nees.mean > 3 * hi and m["ukf"].nees.mean > 3 * hi
+    assert lo < m["rbpf"].nees.mean < 1.4 * hi
+    assert m["rbpf"].rmse_linear < 0.8 * m["ekf2"].rmse_linear

@@ -20,6 +20,14 @@ operations produce and the Gaussian closure cannot represent:
     Unknown initial tumble (ω prior σ = 0.3 rad/s, 15 times the default), no gyro, DVL at
     5 Hz, vehicle at 0.5 m/s: ω is only seen through the rotation of v (dv/dt = -ω × v),
     the component along v not at all at first.
+``fast-tumble``
+    A fast, unknown initial tumble (ω prior σ = 1 rad/s ≈ 57 °/s per axis, 50 times the
+    default: a vehicle released at the surface from a ship or a launcher, or spinning
+    after a thruster fault) seen by a DVL alone at 1 Hz (the ping rate of a long-range
+    DVL in deep water), vehicle at 0.5 m/s, 10 s from the release. Between two readings v
+    turns by up to a few radians about a poorly known axis: the predicted velocity is
+    spread on a sphere, far from any Gaussian. Chosen by measurement among variants
+    (README): ``tumble`` with the DVL at 1 Hz, or with ω σ 1 rad/s at 5 Hz, ties.
 ``dvl-outliers``
     Both sensors, but 10% of the DVL readings are outliers with 30 times the noise
     (returns from fish, bubbles, the surface): heavy-tailed readings. Gaussian filters are
@@ -89,6 +97,13 @@ def _tumble() -> Scenario:
         sensors=SensorSuite(dvl=dvl(), gyro=None))
 
 
+def _fast_tumble() -> Scenario:
+    return Scenario(
+        "fast-tumble", noise=PAPER_HIGH, x0_mean=(0.5, 0.1, 0.05, 0.0, 0.0, 0.0),
+        P0_std=(0.05, 0.05, 0.05, 1.0, 1.0, 1.0), t_end=10.0,
+        sensors=SensorSuite(dvl=Sensor("dvl", (0, 1, 2), 1.0, 0.01), gyro=None))
+
+
 def _dvl_outliers() -> Scenario:
     return scenario("paper-high").replace(
         name="dvl-outliers",
@@ -127,6 +142,8 @@ BENCH_SCENARIOS: dict[str, ScenarioSpec] = {
                              "15 and 20 s, turning at 1 m/s (hard)"),
     "tumble": ScenarioSpec(_tumble, "unknown initial tumble (ω σ 0.3 rad/s), DVL only "
                            "(hard)"),
+    "fast-tumble": ScenarioSpec(_fast_tumble, "fast unknown tumble (ω σ 1 rad/s), DVL "
+                                "only at 1 Hz (hard)"),
     "dvl-outliers": ScenarioSpec(_dvl_outliers, "paper-high, 10% DVL outliers at 30 σ "
                                  "(hard)"),
     "gyro-bias": ScenarioSpec(_gyro_bias, "MEMS gyro with an unknown, drifting bias "
@@ -135,7 +152,7 @@ BENCH_SCENARIOS: dict[str, ScenarioSpec] = {
 #: Former names, refused with a pointer to the one spelling (no aliases: one name each).
 RENAMED_SCENARIOS = {"thrust": "force-proportional"}
 #: The scenarios chosen to separate methods.
-HARD_SCENARIOS = ("dvl-gaps", "tumble", "dvl-outliers", "gyro-bias")
+HARD_SCENARIOS = ("dvl-gaps", "tumble", "fast-tumble", "dvl-outliers", "gyro-bias")
 
 
 def bench_scenario(name: str) -> Scenario:
