@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg.lapack import dpotrf as _potrf
 
 from auv_gym.dynamics import Array
 
@@ -29,7 +28,10 @@ def is_positive_definite(P: Array) -> bool:
     """True if a Cholesky factorization of the (square, finite) matrix succeeds."""
     # LAPACK's dpotrf, the routine behind numpy.linalg.cholesky, called directly: the same
     # test without numpy's per-call wrapping (this check runs after every filter step).
-    return _potrf(P, lower=1, clean=0)[1] == 0
+    # Imported here, not at import: `auv-gym --help` must not load scipy.linalg.
+    from scipy.linalg.lapack import dpotrf
+
+    return dpotrf(P, lower=1, clean=0)[1] == 0
 
 
 def repair_psd(
