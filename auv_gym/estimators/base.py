@@ -232,7 +232,7 @@ class Estimator(abc.ABC):
         x = np.asarray(self.x, dtype=np.float64).reshape(-1)
         P = np.asarray(self.P, dtype=np.float64)
         if ok and (x.shape != (STATE_DIM,) or P.shape != (STATE_DIM, STATE_DIM)
-                   or not (np.all(np.isfinite(x)) and np.all(np.isfinite(P)))):
+                   or not (np.isfinite(x).all() and np.isfinite(P).all())):
             ok = False
         if not ok:
             self.failures += 1

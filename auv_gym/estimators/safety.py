@@ -7,6 +7,8 @@ one place that decides what "repaired" means; the estimators count how often it 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -28,10 +30,20 @@ def is_positive_definite(P: Array) -> bool:
     """True if a Cholesky factorization of the (square, finite) matrix succeeds."""
     # LAPACK's dpotrf, the routine behind numpy.linalg.cholesky, called directly: the same
     # test without numpy's per-call wrapping (this check runs after every filter step).
-    # Imported here, not at import: `auv-gym --help` must not load scipy.linalg.
-    from scipy.linalg.lapack import dpotrf
+    return potrf()(P, lower=1, clean=0)[1] == 0
 
-    return dpotrf(P, lower=1, clean=0)[1] == 0
+
+_POTRF: list[Any] = []
+
+
+def potrf() -> Any:
+    """scipy's LAPACK ``dpotrf`` (Cholesky), imported on first use: `auv-gym --help` must
+    not load scipy.linalg."""
+    if not _POTRF:
+        from scipy.linalg.lapack import dpotrf
+
+        _POTRF.append(dpotrf)
+    return _POTRF[0]
 
 
 def repair_psd(

@@ -55,6 +55,7 @@ from numba import njit
 
 from auv_gym.dynamics import STATE_DIM, Array, VehicleParams, drift, jacobian
 from auv_gym.estimators.base import Estimator
+from auv_gym.estimators.safety import potrf
 from auv_gym.noise import NoiseModel, diffusion_cov
 from auv_gym.sensors import Sensor
 
@@ -182,11 +183,8 @@ class VectorMerwePoints(MerweScaledSigmaPoints):
         n = self.n
         lam = self.alpha**2 * (n + self.kappa) - n
         # LAPACK's Cholesky (the routine numpy.linalg.cholesky calls) without numpy's
-        # per-call wrapping: the lower factor L, U = Lᵀ (imported here: `auv-gym --help`
-        # must not load scipy.linalg).
-        from scipy.linalg.lapack import dpotrf
-
-        L, info = dpotrf((lam + n) * np.atleast_2d(P), lower=1, clean=1)
+        # per-call wrapping: the lower factor L, U = Lᵀ.
+        L, info = potrf()((lam + n) * np.atleast_2d(P), lower=1, clean=1)
         if info != 0:
             raise np.linalg.LinAlgError("sigma points: P is not positive definite")
         U = L.T
