@@ -169,6 +169,21 @@ def test_sac_training_is_reproducible_for_a_seed(tmp_path: Path):
                                   runs[1].vec_normalize.obs_rms.mean)
 
 
+def test_an_n_step_sac_run_saves_and_loads(tmp_path: Path):
+    """``n_steps: 2`` (SB3's NStepReplayBuffer, named in the saved model): the run's end
+    (re-saving the best model on the env's box) and the project's loader read it; before
+    the buffer class was on the loader's allowlist the run died after training."""
+    hp = {**TINY["sac"], "policy": "auv_gym.rl.sb3_policies.CenteredSACPolicy",
+          "n_steps": 2, "n_timesteps": 200, "eval_freq": 200}
+    run = train("sac", seed=2, out=tmp_path / "run", hyperparams=hp, progress=False,
+                log_curves=False)
+    assert type(run.model.replay_buffer).__name__ == "NStepReplayBuffer"
+    assert run.model.replay_buffer.n_steps == 2 and run.best_model is not None
+    pol = load_sb3_policy(run.best_model)
+    a = pol.select_action(np.full((3, 6), 0.1, dtype=np.float32))
+    assert a.shape == (3, 6) and np.all(np.abs(a) <= 1.0)
+
+
 def test_training_is_reproducible_for_a_seed(tmp_path: Path):
     runs = [train("ppo", seed=s, out=tmp_path / f"run{k}", hyperparams=TINY["ppo"],
                   progress=False, log_curves=False) for k, s in enumerate((5, 5, 6))]

@@ -49,6 +49,7 @@ _SB3 = [
     ("stable_baselines3.common.buffers", "ReplayBuffer"),
     ("stable_baselines3.common.buffers", "RolloutBuffer"),
     ("stable_baselines3.common.buffers", "DictReplayBuffer"),
+    ("stable_baselines3.common.buffers", "NStepReplayBuffer"),
     ("stable_baselines3.common.buffers", "DictRolloutBuffer"),
     ("stable_baselines3.common.type_aliases", "TrainFreq"),
     ("stable_baselines3.common.type_aliases", "TrainFrequencyUnit"),
