@@ -115,11 +115,17 @@ def load_policy(name: str, env: Any) -> Policy:
 
 def make_env(task: str = ENV_ID, actuation: str = "wrench", obs: str = "state",
              noise: str = "paper-high", **kwargs: Any) -> Any:
-    """``gymnasium.make(task, actuation=…, obs_mode=…, **scenario keywords, **kwargs)``."""
+    """``gymnasium.make(task, actuation=…, obs_mode=…, **scenario keywords, **kwargs)``;
+    ``obs="belief"``: the sensors env in :class:`auv_gym.rl.belief.BeliefObservation`."""
     import gymnasium as gym
 
     import auv_gym  # noqa: F401  (registers the ids)
 
+    if obs == "belief":
+        from auv_gym.rl.belief import BeliefObservation
+
+        return BeliefObservation(gym.make(task, actuation=actuation, obs_mode="sensors",
+                                          **env_kwargs_for_noise(noise), **kwargs))
     return gym.make(task, actuation=actuation, obs_mode=obs, **env_kwargs_for_noise(noise),
                     **kwargs)
 

@@ -99,8 +99,10 @@ def add_parser(subparsers: Any) -> None:
                    help="seed of the first episode; episode k uses S+k (default 0)")
     p.add_argument("--noise", default="paper-high", metavar="|".join(NOISE_CHOICES),
                    help="process noise scenario (default paper-high, eq. 10)")
-    p.add_argument("--obs", default="state", metavar="state|sensors",
-                   help="observation mode of the env (default state)")
+    p.add_argument("--obs", default="state", metavar="state|sensors|belief",
+                   help="observation mode of the env (default state); belief: the sensors "
+                        "env seen through LQG's EKF, the policy observing its mean "
+                        "(auv_gym.rl.belief; AUVStabilize-v0; lqr there is LQG)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     from auv_gym.commands._executor import add_ray_option
 
@@ -133,14 +135,17 @@ def run(args: argparse.Namespace) -> int:
     if args.noise not in NOISE_CHOICES:
         raise UsageError(f"--noise: expected one of {', '.join(NOISE_CHOICES)}, "
                          f"got {args.noise!r}")
-    if args.obs not in ("state", "sensors"):
-        raise UsageError(f"--obs: expected state or sensors, got {args.obs!r}")
+    if args.obs not in ("state", "sensors", "belief"):
+        raise UsageError(f"--obs: expected state, sensors or belief, got {args.obs!r}")
     task = args.task[len("auv_gym:"):] if args.task.startswith("auv_gym:") else args.task
     if task not in tasks:
         raise UsageError(f"--task: expected one of {', '.join(tasks)}, got {args.task!r}")
     if args.actuation not in actuations:
         raise UsageError(f"--actuation: expected one of {', '.join(actuations)}, "
                          f"got {args.actuation!r}")
+    if args.obs == "belief" and (task != ENV_ID or args.policy == "lqg"):
+        raise UsageError("--obs belief: only AUVStabilize-v0 and not with --policy lqg (the "
+                         "belief is LQG's filter already: lqr on it is LQG)")
     rerun, rerun_k = _rerun_args(args, episodes)
     if rerun is not None and args.ray is not None:
         raise UsageError("--ray: cannot be combined with --rerun (the recording is made of "
@@ -174,7 +179,9 @@ def run(args: argparse.Namespace) -> int:
         write_recording(rerun, env.buffers, seed,
                         f"auv-gym evaluate: {task}, {args.actuation}, {args.policy}, "
                         f"noise {args.noise}, obs {args.obs}",
-                        obs_names(cfg), list(cfg.actuation.channels))
+                        (obs_names(cfg) if args.obs != "belief"
+                         else [f"{n}_belief" for n in cfg.task.obs_names()]),
+                        list(cfg.actuation.channels))
         print(f"wrote {rerun}", file=sys.stderr)
     return 0
 

@@ -1,6 +1,7 @@
 """``auv-gym train``: train a stable-baselines3 agent on a task of the suite.
 
-    auv-gym train --algo sac|ppo [--task ID] [--obs state|sensors] [--randomize]
+    auv-gym train --algo sac|ppo [--task ID] [--actuation A] [--obs state|sensors|belief]
+                  [--randomize]
                   [--timesteps N] [--seed S] [--noise NOISE] [--out DIR]
                   [--hyperparams FILE] [--eval-freq N] [--eval-episodes N] [--threads N]
                   [--no-progress] [--no-rerun]
@@ -41,8 +42,15 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--algo", required=True, metavar="sac|ppo", help="the algorithm")
     p.add_argument("--task", default=ENV_ID, metavar="|".join(TASKS),
                    help=f"the task (default {ENV_ID})")
-    p.add_argument("--obs", default="state", metavar="state|sensors",
-                   help="observation: the true state (default) or the sensor readings")
+    from auv_gym.envs.actuation import ACTUATIONS
+
+    p.add_argument("--actuation", default="wrench", metavar="|".join(ACTUATIONS),
+                   help="the env's actuation (default wrench; torpedo: surge + fin "
+                        "moments, underactuated)")
+    p.add_argument("--obs", default="state", metavar="state|sensors|belief",
+                   help="observation: the true state (default), the sensor readings, or "
+                        "belief: the readings through LQG's EKF, the agent seeing its mean "
+                        "(auv_gym.rl.belief; AUVStabilize-v0, not with --randomize)")
     p.add_argument("--randomize", action="store_true",
                    help="domain randomization while training (vehicle mass/inertia "
                         "+-20%%, noise preset x [0.7, 1.4], an OU current half the time, "
@@ -82,6 +90,8 @@ def _command_line(args: argparse.Namespace) -> str:
     parts = ["auv-gym", "train", "--algo", args.algo]
     if args.task != "AUVStabilize-v0":
         parts += ["--task", args.task]
+    if args.actuation != "wrench":
+        parts += ["--actuation", args.actuation]
     if args.obs != "state":
         parts += ["--obs", args.obs]
     if args.randomize:
@@ -105,8 +115,19 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--algo: expected sac or ppo, got {args.algo!r}")
     if args.task not in TASKS:
         raise UsageError(f"--task: expected one of {', '.join(TASKS)}, got {args.task!r}")
-    if args.obs not in ("state", "sensors"):
-        raise UsageError(f"--obs: expected state or sensors, got {args.obs!r}")
+    if args.obs not in ("state", "sensors", "belief"):
+        raise UsageError(f"--obs: expected state, sensors or belief, got {args.obs!r}")
+    from auv_gym.envs.actuation import ACTUATIONS
+
+    if args.actuation not in ACTUATIONS:
+        raise UsageError(f"--actuation: expected one of {', '.join(ACTUATIONS)}, "
+                         f"got {args.actuation!r}")
+    if args.obs == "belief" and args.randomize:
+        raise UsageError("--obs belief: cannot be combined with --randomize (the filter "
+                         "uses the nominal vehicle and noise)")
+    if args.obs == "belief" and args.task != "AUVStabilize-v0":
+        raise UsageError(f"--obs belief: only AUVStabilize-v0 (the pose tasks' filter is "
+                         f"not wrapped), got --task {args.task}")
     timesteps = None if args.timesteps is None else positive_int("--timesteps", args.timesteps)
     seed = positive_int("--seed", args.seed, minimum=0)
     if args.noise not in NOISE_CHOICES:
@@ -137,7 +158,8 @@ def run(args: argparse.Namespace) -> int:
                     out=args.out, hyperparams=hp, eval_freq=eval_freq,
                     n_eval_episodes=eval_episodes, progress=not args.no_progress,
                     log_curves=not args.no_rerun, torch_threads=threads, command=command,
-                    task=args.task, obs=args.obs, randomize=args.randomize)
+                    task=args.task, obs=args.obs, randomize=args.randomize,
+                    actuation=args.actuation)
     except HyperparamsError as e:
         raise UsageError(f"--hyperparams: {str(e).removeprefix('hyperparams: ')}") from None
     except OutputError as e:

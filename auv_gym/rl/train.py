@@ -143,13 +143,15 @@ def package_versions() -> dict[str, str]:
 def make_vec_env(n_envs: int, seed: int, env_kwargs: dict[str, Any],
                  normalize: dict[str, Any] | None, gamma: float, training: bool = True,
                  action_margin: float = 0.0, env_id: str = ENV_ID,
-                 randomize: bool = False) -> Any:
+                 randomize: bool = False, belief: bool = False) -> Any:
     """The SB3 adapter over the native vector env, in VecMonitor (and VecNormalize).
 
     With ``randomize`` the rows are ``n_envs`` :class:`~auv_gym.envs.randomize.
     DomainRandomizedEnv` in SB3's ``DummyVecEnv`` instead (each row draws its own vehicle,
     noise, current and initial box at every episode; ``env_kwargs`` may then hold none of
-    the drawn keys, so the noise scenario's keywords are dropped)."""
+    the drawn keys, so the noise scenario's keywords are dropped). With ``belief`` (and
+    ``obs_mode="sensors"`` in ``env_kwargs``) each row observes its filter's belief
+    (:func:`auv_gym.rl.belief.wrap_vec_belief`)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     from auv_gym.envs.sb3 import AUVStabilizeSB3VecEnv
@@ -162,6 +164,13 @@ def make_vec_env(n_envs: int, seed: int, env_kwargs: dict[str, Any],
         inner.seed(seed)
     else:
         inner = AUVStabilizeSB3VecEnv(n_envs, seed=seed, env_id=env_id, **env_kwargs)
+    if belief:
+        if randomize:
+            raise ValueError("obs 'belief' cannot be combined with randomize (the filter "
+                             "uses the nominal vehicle and noise)")
+        from auv_gym.rl.belief import wrap_vec_belief
+
+        inner = wrap_vec_belief(inner)
     base = widen_actions(inner, action_margin)
     venv: Any = VecMonitor(base)
     if normalize is not None:
@@ -359,6 +368,7 @@ def train(
     task: str = ENV_ID,
     obs: str = "state",
     randomize: bool = False,
+    actuation: str = "wrench",
 ) -> TrainResult:
     """Train ``algo`` on a task of the suite and write the run into ``out`` (staged).
 
@@ -381,7 +391,9 @@ def train(
         command: the command line recorded in metadata.json.
         task: the env id (a key of :data:`auv_gym.envs.tasks.TASKS`); the hyperparameter
             file's entry of that id is used.
-        obs: ``"state"`` or ``"sensors"`` (the env's ``obs_mode``).
+        obs: ``"state"`` or ``"sensors"`` (the env's ``obs_mode``), or ``"belief"``: the
+            sensors env observed through LQG's filter (:mod:`auv_gym.rl.belief`).
+        actuation: the env's actuation (``wrench``, ``thrusters``, ``torpedo``).
         randomize: train under domain randomization (:mod:`auv_gym.envs.randomize`:
             vehicle ±20 %, noise preset and scale, OU current, initial box; ``noise`` is
             then not used for training); the evaluations stay on the nominal env of
@@ -413,11 +425,19 @@ def train(
 
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; known: {', '.join(TASKS)}")
-    if obs not in ("state", "sensors"):
-        raise ValueError(f"obs must be 'state' or 'sensors', got {obs!r}")
+    if obs not in ("state", "sensors", "belief"):
+        raise ValueError(f"obs must be 'state', 'sensors' or 'belief', got {obs!r}")
+    from auv_gym.envs.actuation import ACTUATIONS
+
+    if actuation not in ACTUATIONS:
+        raise ValueError(f"actuation must be one of {', '.join(ACTUATIONS)}, "
+                         f"got {actuation!r}")
     env_kwargs = env_kwargs_for_noise(noise)
     if obs != "state":
-        env_kwargs["obs_mode"] = obs
+        env_kwargs["obs_mode"] = "sensors"
+    if actuation != "wrench":
+        env_kwargs["actuation"] = actuation
+    belief = obs == "belief"
     hp = (dict(hyperparams) if hyperparams is not None
           else load_hyperparams(algo, env_id=task))
     hp.update(overrides or {})
@@ -443,13 +463,14 @@ def train(
     set_random_seed(seed)
     random.seed(seed)
     train_env = make_vec_env(n_envs, seed, env_kwargs, normalize, gamma, training=True,
-                             action_margin=margin, env_id=task, randomize=randomize)
+                             action_margin=margin, env_id=task, randomize=randomize,
+                             belief=belief)
     env_box = spaces.Box(-1.0, 1.0, shape=train_env.action_space.shape, dtype=np.float32)
     eval_env = None
     if freq > 0:
         eval_env = make_vec_env(min(n_eval, EVAL_ROWS), seed + EVAL_SEED_OFFSET, env_kwargs,
                                 normalize, gamma, training=False, action_margin=margin,
-                                env_id=task)
+                                env_id=task, belief=belief)
     cls = SAC if algo == "sac" else PPO
     curves = None
     try:
@@ -479,7 +500,7 @@ def train(
                 _fold_saved(stage / "best_model.zip", cls, margin, env_box)
             meta = _metadata(stage, algo, noise, env_kwargs, seed, model, total, n_envs, hp,
                              normalize, freq, n_eval, info["command"], torch_threads, wall)
-            meta["env_id"], meta["obs"] = task, obs
+            meta["env_id"], meta["obs"], meta["actuation"] = task, obs, actuation
             if randomize:
                 from dataclasses import asdict
 
