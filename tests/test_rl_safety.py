@@ -221,13 +221,21 @@ def test_shipped_models_load_with_plain_sb3_and_act_inside_the_box(name: str):
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+    from auv_gym.evaluation import make_env
+
     path = MODELS_DIR / name
     cls = PPO if "ppo" in path.name else SAC
+    side = json.loads(path.with_suffix(".json").read_text())  # the env it was trained on
+    setting = {"actuation": side.get("actuation") or "wrench", "obs": side.get("obs") or "state"}
+
+    def env_of() -> gym.Env:
+        return make_env(side.get("env_id", "AUVStabilize-v0"), **setting)
+
     venv = VecNormalize.load(str(path.with_name(path.stem + "_vecnormalize.pkl")),
-                             DummyVecEnv([lambda: gym.make("AUVStabilize-v0")]))
+                             DummyVecEnv([env_of]))
     venv.training, venv.norm_reward = False, False
     model = cls.load(str(path), env=venv, device="cpu")
-    box = gym.make("AUVStabilize-v0").action_space
+    box = env_of().action_space
     assert model.action_space == box and venv.action_space == box
     venv.seed(0)
     obs, total, done = venv.reset(), 0.0, False
@@ -237,7 +245,7 @@ def test_shipped_models_load_with_plain_sb3_and_act_inside_the_box(name: str):
         obs, _, dones, _ = venv.step(action)
         total += float(venv.get_original_reward()[0])
         done = bool(dones[0])
-    env, pol = gym.make("AUVStabilize-v0"), load_sb3_policy(path)
+    env, pol = env_of(), load_sb3_policy(path)
     o, info = env.reset(seed=0)
     ours, done = 0.0, False
     while not done:

@@ -58,10 +58,33 @@ def episode_returns(spec: str, setting: Mapping[str, Any], obs: str, episodes: i
     return res
 
 
+def _key(spec: str, obs: str) -> str:
+    """A policy's identity in a table: its spec, obs and (for a file) sha256."""
+    from pathlib import Path
+
+    from auv_gym.rl.policy import sha256
+
+    p = Path(spec)
+    return f"{portable(spec)}|{obs}|{sha256(p) if p.is_file() else ''}"
+
+
+def reusable_runs(table: Mapping[str, Any] | None, setting_name: str, episodes: int,
+                  seed: int) -> dict[str, dict[str, Any]]:
+    """The evaluations of an earlier table of the same setting, episodes and seed, by
+    :func:`_key` (an evaluation is a pure function of them, so it need not be re-run)."""
+    if not table or (table.get("setting"), table.get("episodes"), table.get("seed")) != (
+            setting_name, episodes, seed):
+        return {}
+    runs = [*table.get("references", {}).values(),
+            *(r for m in table.get("methods", {}).values() for r in m["runs"])]
+    return {r["key"]: r for r in runs if "key" in r}
+
+
 def compute_task_table(setting_name: str, methods: Mapping[str, Sequence[str]],
                        episodes: int = 100, seed: int = 0, reps: int = 2000,
                        references: Sequence[str] | None = None,
-                       progress: bool = True) -> dict[str, Any]:
+                       progress: bool = True,
+                       reuse: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Evaluate the references and every run of every method on the setting; summarize.
 
     Args:
@@ -71,6 +94,9 @@ def compute_task_table(setting_name: str, methods: Mapping[str, Sequence[str]],
         reps: bootstrap resamples.
         references: which of the setting's references to run (default: its
             ``default_references``, else all; the first is the pairing reference).
+        progress: one line per policy on stderr.
+        reuse: an earlier table (its JSON): evaluations of the same policy files
+            (sha256), obs, setting, episodes and seed are taken from it.
     """
     import sys
 
@@ -91,10 +117,20 @@ def compute_task_table(setting_name: str, methods: Mapping[str, Sequence[str]],
                            **{k: setting[k] for k in ("task", "actuation", "obs", "noise")},
                            "episodes": episodes, "seed": seed, "reference": refs[0],
                            "references": {}, "methods": {}}
+    done = reusable_runs(reuse, setting_name, episodes, seed)
+
+    def evaluated(spec: str, obs: str) -> dict[str, Any]:
+        key = _key(spec, obs)
+        if key in done:
+            return {k: v for k, v in done[key].items() if k not in ("vs_reference", "score")}
+        res = episode_returns(spec, setting, obs, episodes, seed)
+        res["key"] = key
+        return res
+
     ref_returns: np.ndarray | None = None
     for r in refs:
         spec, obs = setting["references"][r]
-        res = episode_returns(spec, setting, obs, episodes, seed)
+        res = evaluated(spec, obs)
         res["obs"] = obs
         if ref_returns is None:
             ref_returns = np.asarray(res["returns"])
@@ -109,7 +145,7 @@ def compute_task_table(setting_name: str, methods: Mapping[str, Sequence[str]],
     for m, runs in methods.items():
         rows = []
         for path in runs:
-            res = episode_returns(str(path), setting, setting["obs"], episodes, seed)
+            res = evaluated(str(path), setting["obs"])
             res["model"] = portable(path)
             res["vs_reference"] = paired_difference(res["returns"], ref_returns)
             res["score"] = float(normalized_score([res["mean_return"]], ref_returns)[0])
