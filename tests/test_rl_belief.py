@@ -159,3 +159,35 @@ def test_bad_options_are_one_line_exit_2(argv: list[str], option: str,
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert option in err and "\n" not in err and "Traceback" not in err, err
+
+
+def test_task_table_pairs_episodes_and_reuses_unchanged_files(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from auv_gym.evaluation import evaluate_policy, load_policy
+    from auv_gym.rl import task_table
+    from auv_gym.rl.evaluate_table import MODELS_DIR
+
+    model = str(MODELS_DIR / "sac_auvstabilize.zip")
+    table = task_table.compute_task_table("belief", {"sac": [model]}, episodes=2, seed=4,
+                                          reps=100, references=["lqg"], progress=False)
+    # the same episodes played by hand: LQG on the readings, the model on the belief
+    got = {}
+    for spec, obs in (("lqg", "sensors"), (model, "belief")):
+        env = make_env(obs=obs)
+        got[obs] = evaluate_policy(env, load_policy(spec, env), 2, 4,
+                                   episode_returns=True)["returns"]
+    run = table["methods"]["sac"]["runs"][0]
+    assert table["references"]["lqg"]["returns"] == got["sensors"]
+    assert run["returns"] == got["belief"]
+    assert run["vs_reference"]["mean"] == pytest.approx(
+        np.mean(np.subtract(got["belief"], got["sensors"])), rel=1e-12)
+
+    def no_run(*a: object, **k: object) -> None:
+        raise AssertionError("re-evaluated an unchanged policy")
+
+    monkeypatch.setattr(task_table, "episode_returns", no_run)
+    again = task_table.compute_task_table("belief", {"sac": [model]}, episodes=2, seed=4,
+                                          reps=100, references=["lqg"], progress=False,
+                                          reuse=json.loads(json.dumps(table)))
+    assert again["methods"]["sac"]["runs"][0]["returns"] == run["returns"]
+    assert task_table.reusable_runs(table, "belief", 3, 4) == {}  # other episodes: none
