@@ -4,10 +4,12 @@ reference, on the same paired episodes (:mod:`auv_gym.rl.task_table`).
 Usage:
     .venv/bin/python scripts/rl_task_table.py --setting belief|torpedo
         --method NAME=MODEL.zip[,MODEL.zip...] [--method ...] [--references lqg,...]
-        [--episodes 100] [--seed 0] [--out auv_gym/rl/eval/tasks]
+        [--episodes 100] [--seed 0] [--out auv_gym/rl/eval/tasks] [--reuse]
 
 Writes ``<out>/<setting>.json`` and ``<out>/<setting>.md`` (the command heads the
-Markdown); one line per evaluated policy on stderr.
+Markdown); one line per evaluated policy on stderr. ``--reuse`` takes the evaluations of
+policies already in ``<out>/<setting>.json`` (same files by sha256, same episodes and
+seed) from it instead of re-running them.
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
     p.add_argument("--out", default="auv_gym/rl/eval/tasks")
+    p.add_argument("--reuse", action="store_true",
+                   help="reuse the evaluations already in <out>/<setting>.json")
     args = p.parse_args(argv)
     methods: dict[str, list[str]] = {}
     for m in args.method:
@@ -48,13 +52,17 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(1)
+    import json
+
     from auv_gym.outputs import OutputError
     from auv_gym.rl.evaluate_table import write_json_and_markdown
     from auv_gym.rl.task_table import compute_task_table, markdown
 
+    old = Path(args.out) / f"{args.setting}.json"
+    reuse = json.loads(old.read_text()) if args.reuse and old.is_file() else None
     try:
         table = compute_task_table(args.setting, methods, args.episodes, args.seed,
-                                   args.reps, refs)
+                                   args.reps, refs, reuse=reuse)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
