@@ -253,7 +253,8 @@ def test_evaluate_cli_loads_a_model_file(sac_run: Path, capsys: pytest.CaptureFi
     assert res == direct
     assert main(["evaluate", "--policy", str(model), "--obs", "sensors", "--episodes",
                  "2"]) == 2
-    assert "--policy" in capsys.readouterr().err
+    # refused before the env is built: the run's metadata says it was trained on the state
+    assert "--obs:" in (err := capsys.readouterr().err) and "pass --obs state" in err
 
 
 def test_paired_difference_against_hand_computation():

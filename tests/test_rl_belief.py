@@ -122,6 +122,11 @@ def test_belief_training_smoke_and_evaluate_cli(tmp_path: Path,
                  "--episodes", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert np.isfinite(out["mean_return"])
+    # the same model on the raw state (also a 6-D box) would act on the wrong numbers
+    assert main(["evaluate", "--policy", str(res.best_model), "--episodes", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "--obs:" in err and "trained with obs belief" in err and "pass --obs belief" in err
+    assert err.count("\n") == 1  # one line, no traceback
     # LQR on the belief scores as LQG on the readings (the same filter)
     got = []
     for argv in (["--policy", "lqr", "--obs", "belief"], ["--policy", "lqg", "--obs", "sensors"]):
@@ -130,7 +135,7 @@ def test_belief_training_smoke_and_evaluate_cli(tmp_path: Path,
     assert got[0] == pytest.approx(got[1], rel=1e-9)
 
 
-def test_torpedo_training_smoke(tmp_path: Path) -> None:
+def test_torpedo_training_smoke(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     res = train("sac", actuation="torpedo", seed=1, out=tmp_path / "run",
                 hyperparams={**TINY_SAC, "eval_freq": 0}, progress=False, log_curves=False)
     box = gym.make("AUVStabilize-v0", actuation="torpedo").action_space
@@ -140,6 +145,8 @@ def test_torpedo_training_smoke(tmp_path: Path) -> None:
     from auv_gym.rl.policy import load_sb3_policy
 
     pol = load_sb3_policy(res.last_model)
+    assert main(["evaluate", "--policy", str(res.last_model), "--episodes", "2"]) == 2
+    assert "pass --actuation torpedo" in capsys.readouterr().err
     env = gym.make("AUVStabilize-v0", actuation="torpedo")
     o, _ = env.reset(seed=0)
     for _ in range(5):

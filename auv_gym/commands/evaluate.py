@@ -86,7 +86,10 @@ def add_parser(subparsers: Any) -> None:
                         "classes, tensors with torch's weights_only loader); it uses the "
                         "statistics its metadata names (<stem>.json or metadata.json, "
                         "sha256-checked; rl-zoo3's config.yml), never a pickle merely "
-                        "lying beside it. Still trusted: the installed packages")
+                        "lying beside it. Still trusted: the installed packages. Where "
+                        "the metadata records the env a model was trained on (task, obs, "
+                        "actuation), --task/--obs/--actuation must match it (exit 2 "
+                        "otherwise, naming the value to pass)")
     p.add_argument("--task", default=ENV_ID, metavar="|".join(tasks),
                    help=f"the task (default {ENV_ID})")
     p.add_argument("--actuation", default="wrench", metavar="|".join(actuations),
@@ -146,6 +149,8 @@ def run(args: argparse.Namespace) -> int:
     if args.obs == "belief" and (task != ENV_ID or args.policy == "lqg"):
         raise UsageError("--obs belief: only AUVStabilize-v0 and not with --policy lqg (the "
                          "belief is LQG's filter already: lqr on it is LQG)")
+    _check_trained_env(args.policy, {"--task": task, "--obs": args.obs,
+                                     "--actuation": args.actuation})
     rerun, rerun_k = _rerun_args(args, episodes)
     if rerun is not None and args.ray is not None:
         raise UsageError("--ray: cannot be combined with --rerun (the recording is made of "
@@ -215,6 +220,28 @@ def _rerun_args(args: argparse.Namespace, episodes: int) -> tuple[Any, int]:
     if k > episodes:
         raise UsageError(f"--rerun-episodes: must be <= --episodes ({episodes}), got {k}")
     return path, k
+
+
+def _check_trained_env(policy: str, given: dict[str, str]) -> None:
+    """A model file is scored on the env its metadata says it was trained on: a belief
+    model (obs belief) fed the raw state would act on the wrong numbers (both are 6-D
+    boxes), so a mismatch is refused, naming the option and the value to pass."""
+    from auv_gym.rl.policy import is_model_path, trained_env
+
+    if not is_model_path(policy):
+        return
+    try:
+        found = trained_env(policy)
+    except ValueError as e:
+        raise UsageError(f"--policy: {e}") from None
+    if found is None:
+        return
+    meta_path, rec = found
+    for opt, key in (("--task", "env_id"), ("--obs", "obs"), ("--actuation", "actuation")):
+        if key in rec and rec[key] != given[opt]:
+            raise UsageError(f"{opt}: {policy} was trained with {key} {rec[key]} (its "
+                             f"metadata {meta_path.name}), got {given[opt]}; pass {opt} "
+                             f"{rec[key]}")
 
 
 def keep_episodes(env: Any, k: int) -> Any:

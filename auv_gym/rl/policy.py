@@ -119,6 +119,21 @@ def _metadata_entry(p: Path) -> tuple[Path, dict[str, Any]] | None:
     return None
 
 
+def trained_env(path: str | os.PathLike[str]) -> tuple[Path, dict[str, str]] | None:
+    """The env a model was trained on, as its metadata records it: ``(metadata file,
+    {"env_id", "obs", "actuation"})`` (only the keys it records), or None when no
+    metadata describes the model (older files record no obs or actuation)."""
+    p = Path(path)
+    found = _metadata_entry(p)
+    if found is None:
+        return None
+    meta = json.loads(found[0].read_text())
+    keys = {k: meta[k] for k in ("env_id", "obs", "actuation") if isinstance(meta.get(k), str)}
+    if "env_id" in keys:
+        keys["env_id"] = keys["env_id"].removeprefix("auv_gym:")
+    return found[0], keys
+
+
 def _zoo_config(p: Path) -> tuple[Path, bool] | None:
     """rl-zoo3's layout: ``(DIR/<env>/vecnormalize.pkl, whether config.yml normalizes)``."""
     import yaml
