@@ -158,6 +158,21 @@ def test_long_trail_is_thinned_but_ends_at_the_vehicle(tmp_path):
         np.testing.assert_array_equal(pts[-1], pos[k])
 
 
+def test_long_reference_path_is_thinned_but_spans_it(tmp_path):
+    n = 40
+    ref = np.column_stack([np.arange(n), np.sin(np.arange(n)), np.zeros(n)]).astype(float)
+    path = tmp_path / "ref.rrd"
+    with rl.Recording(path) as rec:
+        rl.log_episode(rec, positions_ned=ref + 1.0, reference_positions_ned=ref,
+                       trail_max_points=10)
+    r = rl.RecordingReader(path)
+    pts = np.array(r.static("world/reference_path", "LineStrips3D:strips")[0])
+    assert len(pts) == 10
+    np.testing.assert_allclose(pts[[0, -1]], ref[[0, -1]], rtol=1e-6, atol=1e-6)
+    _, marks = r.component("world/reference", "Points3D:positions")
+    np.testing.assert_allclose(np.array(marks)[:, 0], ref, rtol=1e-6, atol=1e-6)
+
+
 def test_default_blueprint_is_saved_with_the_recording(episode_file):
     path, _ = episode_file
     origins = view_origins(rl.RecordingReader(path))

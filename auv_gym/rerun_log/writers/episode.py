@@ -161,7 +161,8 @@ def log_episode(
         reference_positions_ned: (T+1, 3) the reference the vehicle follows (``AUVTrack-v0``'s
             ``info["reference_position"]``) → a marker ``world/reference`` per time point and
             the reference path so far as one static strip ``world/reference_path`` (sent
-            again with each segment, so the finished file holds the whole path).
+            again with each segment, so the finished file holds the whole path; thinned to
+            ``trail_max_points`` points like the trail).
         steps: (T+1,) integer step of each point (default ``0 … T``).
         step_offset: Added to ``steps`` (several episodes in one recording).
         prefix: Entity prefix for the whole tree (e.g. ``"episode/3"``).
@@ -270,9 +271,11 @@ def log_episode(
                 static=True, strict=True)
         stream.send_columns(_join(prefix, REFERENCE), indexes=idx,
                             columns=rr.Points3D.columns(positions=ref[p0:]), strict=True)
-        # wider than the vehicle's trail and translucent, so the trail stays visible on it
+        # wider than the vehicle's trail and translucent, so the trail stays visible on it;
+        # thinned as the trail's strips are (each segment re-sends it: bounded per segment)
+        path = _trail_strips(ref, int(trail_max_points), start=n - 1)[0]
         stream.log(_join(prefix, REFERENCE_PATH), rr.LineStrips3D(
-            [ref], colors=[(120, 255, 90, 140)], radii=[-4.0]), static=True, strict=True)
+            [path], colors=[(120, 255, 90, 140)], radii=[-4.0]), static=True, strict=True)
     if positions_ned is None and quaternions is None:
         return
     if style:
