@@ -39,9 +39,32 @@ from auv_gym._step import EM, SRA, sde_step
 from auv_gym.integrators import stream_states
 
 
+def lane_steps(scheme: int, S: int):  # type: ignore[no-untyped-def]
+    """S steps of the states X [component, lane] on the buffered normals zb [normal, lane]
+    as loops over the lanes (inlined into both lane layouts below)."""
+    per = 6 if scheme == EM else 12
+
+    @njit(inline="always")
+    def steps(X, zb, h, u, c, d):  # type: ignore[no-untyped-def]
+        L = X.shape[1]
+        for s in range(S):
+            o = s * per
+            for l in range(L):
+                x = (X[0, l], X[1, l], X[2, l], X[3, l], X[4, l], X[5, l])
+                z = (zb[o, l], zb[o + 1, l], zb[o + 2, l], zb[o + 3, l], zb[o + 4, l],
+                     zb[o + 5, l])
+                w = z if scheme == EM else (zb[o + 6, l], zb[o + 7, l], zb[o + 8, l],
+                                            zb[o + 9, l], zb[o + 10, l], zb[o + 11, l])
+                X[0, l], X[1, l], X[2, l], X[3, l], X[4, l], X[5, l] = sde_step(
+                    scheme, x, u, c, h, d, z, w)
+
+    return steps
+
+
 def lanes_kernel(scheme: int, S: int):  # type: ignore[no-untyped-def]
     """The lane layout with blocks of S steps (see the module docstring)."""
     per = 6 if scheme == EM else 12
+    steps = lane_steps(scheme, S)
 
     @njit
     def run(st, x0, nsteps, h, u, c, d):  # type: ignore[no-untyped-def]
@@ -57,16 +80,7 @@ def lanes_kernel(scheme: int, S: int):  # type: ignore[no-untyped-def]
                 for k in range(S * per):
                     zb[k, l], s0, s1, s2, s3 = normal_pp(s0, s1, s2, s3)
                 st[0, l], st[1, l], st[2, l], st[3, l] = s0, s1, s2, s3
-            for s in range(S):
-                o = s * per
-                for l in range(L):
-                    x = (X[0, l], X[1, l], X[2, l], X[3, l], X[4, l], X[5, l])
-                    z = (zb[o, l], zb[o + 1, l], zb[o + 2, l], zb[o + 3, l], zb[o + 4, l],
-                         zb[o + 5, l])
-                    w = z if scheme == EM else (zb[o + 6, l], zb[o + 7, l], zb[o + 8, l],
-                                                zb[o + 9, l], zb[o + 10, l], zb[o + 11, l])
-                    X[0, l], X[1, l], X[2, l], X[3, l], X[4, l], X[5, l] = sde_step(
-                        scheme, x, u, c, h, d, z, w)
+            steps(X, zb, h, u, c, d)
         return X
 
     return run
@@ -74,22 +88,12 @@ def lanes_kernel(scheme: int, S: int):  # type: ignore[no-untyped-def]
 
 def arithmetic_only(scheme: int, S: int):  # type: ignore[no-untyped-def]
     """The lane loops of :func:`lanes_kernel` on a fixed buffer of normals."""
-    per = 6 if scheme == EM else 12
+    steps = lane_steps(scheme, S)
 
     @njit
     def run(X, zb, nblocks, h, u, c, d):  # type: ignore[no-untyped-def]
-        L = X.shape[1]
         for _ in range(nblocks):
-            for s in range(S):
-                o = s * per
-                for l in range(L):
-                    x = (X[0, l], X[1, l], X[2, l], X[3, l], X[4, l], X[5, l])
-                    z = (zb[o, l], zb[o + 1, l], zb[o + 2, l], zb[o + 3, l], zb[o + 4, l],
-                         zb[o + 5, l])
-                    w = z if scheme == EM else (zb[o + 6, l], zb[o + 7, l], zb[o + 8, l],
-                                                zb[o + 9, l], zb[o + 10, l], zb[o + 11, l])
-                    X[0, l], X[1, l], X[2, l], X[3, l], X[4, l], X[5, l] = sde_step(
-                        scheme, x, u, c, h, d, z, w)
+            steps(X, zb, h, u, c, d)
 
     return run
 
