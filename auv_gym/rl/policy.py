@@ -105,6 +105,12 @@ def detect_algo(path: str | os.PathLike[str]) -> str:
 
 def _metadata_entry(p: Path) -> tuple[Path, dict[str, Any]] | None:
     """The ``"models"`` entry describing ``p`` in ``<stem>.json`` or ``metadata.json``."""
+    found = _metadata(p)
+    return None if found is None else (found[0], found[2])
+
+
+def _metadata(p: Path) -> tuple[Path, dict[str, Any], dict[str, Any]] | None:
+    """(file, whole metadata, ``"models"`` entry) of the metadata describing ``p``."""
     stem = p.name[:-4] if p.name.endswith(".zip") else p.name
     for meta_path in (p.with_name(stem + ".json"), p.with_name("metadata.json")):
         if not meta_path.is_file():
@@ -115,7 +121,7 @@ def _metadata_entry(p: Path) -> tuple[Path, dict[str, Any]] | None:
             raise ValueError(f"{meta_path}: unreadable model metadata ({e})") from None
         models = meta.get("models") if isinstance(meta, dict) else None
         if isinstance(models, dict) and isinstance(models.get(p.name), dict):
-            return meta_path, models[p.name]
+            return meta_path, meta, models[p.name]
     return None
 
 
@@ -123,11 +129,10 @@ def trained_env(path: str | os.PathLike[str]) -> tuple[Path, dict[str, str]] | N
     """The env a model was trained on, as its metadata records it: ``(metadata file,
     {"env_id", "obs", "actuation"})`` (only the keys it records), or None when no
     metadata describes the model (older files record no obs or actuation)."""
-    p = Path(path)
-    found = _metadata_entry(p)
+    found = _metadata(Path(path))
     if found is None:
         return None
-    meta = json.loads(found[0].read_text())
+    meta = found[1]
     keys = {k: meta[k] for k in ("env_id", "obs", "actuation") if isinstance(meta.get(k), str)}
     if "env_id" in keys:
         keys["env_id"] = keys["env_id"].removeprefix("auv_gym:")
