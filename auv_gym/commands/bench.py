@@ -3,7 +3,8 @@
     auv-gym bench estimators [--runs N] [--seed S] [--scenario NAME[,NAME..]]...
                              [--scenario-file FILE.yml]... [--estimators NAME|mod:Attr,..]
                              [--t-end T] [--t-min T|auto] [--pf-particles P]
-                             [--rbpf-particles P] [--ref-particles P] [--enkf-members E]
+                             [--rbpf-particles P] [--smc-particles P] [--ref-particles P]
+                             [--enkf-members E]
                              [--enkf-inflation F] [--mc-paths M] [--mc-dt DT]
                              [--closure-times T1,..|none] [--ukf-steps K] [--ukf-repeats R]
                              [--json] [--out DIR] [--progress]
@@ -98,6 +99,9 @@ def add_parser(subparsers: Any) -> None:
                    help="particles of the pf, >= 10 (default 2000)")
     e.add_argument("--rbpf-particles", default="1000", metavar="P",
                    help="particles of the rbpf, >= 10 (default 1000)")
+    e.add_argument("--smc-particles", default="1000", metavar="P",
+                   help="particles of the smc (resample-move SMC, not in all), >= 10 "
+                        "(default 1000)")
     e.add_argument("--ref-particles", default="0", metavar="P",
                    help="particles of the reference posterior (an RBPF on its own seed "
                         "stream) every estimator is also scored against: mean distance in "
@@ -215,7 +219,8 @@ def _command(args: argparse.Namespace) -> str:
                 "mc_paths": str(DEFAULT_MC_PATHS), "mc_dt": "0.01",
                 "closure_times": "25,50,75,100", "ukf_steps": "200", "ukf_repeats": "5",
                 "clock": "cpu", "enkf_members": "200", "t_min": "auto",
-                "pf_particles": "2000", "rbpf_particles": "1000", "ref_particles": "0",
+                "pf_particles": "2000", "rbpf_particles": "1000", "smc_particles": "1000",
+                "ref_particles": "0",
                 "enkf_inflation": "1.0"}
     for key, default in defaults.items():
         value = getattr(args, key)
@@ -312,6 +317,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--t-min: must be >= 0 or auto, got {args.t_min!r}")
     pf_particles = _int("--pf-particles", args.pf_particles, 10)
     rbpf_particles = _int("--rbpf-particles", args.rbpf_particles, 10)
+    smc_particles = _int("--smc-particles", args.smc_particles, 10)
     ref_particles = _int("--ref-particles", args.ref_particles, 0)
     if 0 < ref_particles < 10:
         raise UsageError(f"--ref-particles: must be 0 (skip) or >= 10, got {ref_particles}")
@@ -354,7 +360,8 @@ def run(args: argparse.Namespace) -> int:
     closure_sc = [sc for sc in scenarios if sc.name in rp.CLOSURE_SCENARIOS] \
         if mc_paths and closure_times else []
     options = {"enkf": {"n_members": members, "inflation": inflation},
-               "pf": {"n_particles": pf_particles}, "rbpf": {"n_particles": rbpf_particles}}
+               "pf": {"n_particles": pf_particles}, "rbpf": {"n_particles": rbpf_particles},
+               "smc": {"n_particles": smc_particles}}
 
     def open_loop(name: str) -> bool:
         return name in ESTIMATORS and ESTIMATORS[name].open_loop
@@ -412,6 +419,7 @@ def run(args: argparse.Namespace) -> int:
         "mc_paths": mc_paths, "mc_dt": mc_dt, "closure_times": closure_times,
         "enkf_members": members, "enkf_inflation": inflation,
         "pf_particles": pf_particles, "rbpf_particles": rbpf_particles,
+        "smc_particles": smc_particles,
         "ref_particles": ref_particles, "t_min": {r.scenario.name: r.result.t_min
                                                   for r in reports},
         "ukf_steps": ukf_steps, "ukf_repeats": ukf_repeats,

@@ -116,6 +116,12 @@ def _rbpf(sc: Scenario, **kw: Any) -> Estimator:
     return RaoBlackwellizedPF(*_args(sc), **kw)
 
 
+def _smc(sc: Scenario, **kw: Any) -> Estimator:
+    from auv_gym.estimators.smc import PathSMC
+
+    return PathSMC(*_args(sc), **kw)
+
+
 def _rts(kind: str) -> Callable[..., Any]:
     def smooth(runs: Any, sc: Scenario) -> Any:
         from auv_gym.estimators import smoother
@@ -148,6 +154,9 @@ ESTIMATORS: dict[str, EstimatorSpec] = {
                         "regularized fully-adapted rescue step", stochastic=True),
     "rbpf": EstimatorSpec(_rbpf, "Rao-Blackwellised PF: particles on ω, one Kalman filter "
                           "per particle for v (SPEC §8 structure)", stochastic=True),
+    "smc": EstimatorSpec(_smc, "resample-move SMC: tempered readings, exact MCMC moves on "
+                         "the noise path (no kernel); cost grows with the horizon",
+                         stochastic=True, in_all=False),
     "ekf2-rts": EstimatorSpec(_ekf(True), "extended RTS smoother over the ekf2 track (uses "
                               "all of a run's readings)", smoother=_rts("ekf")),
     "ukf-rts": EstimatorSpec(_ukf, "unscented RTS smoother over the ukf track (uses all of "
