@@ -28,8 +28,8 @@ in parallel, 1,152 normals per fill): the kernels' xoshiro256++ + ziggurat (one 
 path, stream by stream), the previous xoshiro256** + ziggurat (one stream per chunk, the
 generator before), and the candidates drawn across SIMD lanes (64 streams advanced in one
 loop): the same ziggurat in two passes (:func:`fill_zig_two_pass`, the same numbers),
-inversion by Wichura's AS241 (``auv_gym._rng.fill_lanes_inv``), Box–Muller
-(``auv_gym._rng.fill_lanes_bm``), and the bits alone (the floor of any lane generator),
+inversion by Wichura's AS241 (``auv_gym._rng_candidates.fill_lanes_inv``), Box–Muller
+(``auv_gym._rng_candidates.fill_lanes_bm``), and the bits alone (the floor of any lane generator),
 with each one's speed-up over the kernels' generator (issue 16's target: >= 2x).
 
 ``--baseline DIR`` also times the fast EM and SRA1 paths (per CPU-second) of another
@@ -60,7 +60,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from auv_gym import _kernels, _rng
+from auv_gym import _kernels, _rng, _rng_candidates
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0
 from auv_gym.integrators import (
     NUMBA_CHUNK,
@@ -142,7 +142,7 @@ def _per_chunk_starstar(states, fills, bufs):  # type: ignore[no-untyped-def]
         buf = bufs[b].reshape(FILL)
         for _ in range(fills):
             for i in range(FILL):
-                buf[i], s0, s1, s2, s3 = _rng.normal_ss(s0, s1, s2, s3)
+                buf[i], s0, s1, s2, s3 = _rng_candidates.normal_ss(s0, s1, s2, s3)
             acc[b] += buf[0]
     return acc.sum()
 
@@ -171,7 +171,7 @@ def _per_chunk_lanes(fill):  # type: ignore[no-untyped-def]
 #: the kernels' generator: streams of 64 paths, stream by stream
 _per_chunk_columns = _per_chunk_lanes(_rng.fill_columns)
 #: xoshiro256++ + Box–Muller across 64 SIMD lanes
-_per_chunk_bm = _per_chunk_lanes(_rng.fill_lanes_bm)
+_per_chunk_bm = _per_chunk_lanes(_rng_candidates.fill_lanes_bm)
 
 _U255, _U8, _U1 = np.uint64(255), np.uint64(8), np.uint64(1)
 _M52 = np.uint64((1 << 52) - 1)
@@ -230,10 +230,10 @@ def fill_bits_only(st, out, row0, nrows):  # type: ignore[no-untyped-def]
 
 @njit(inline="always")
 def fill_inv(st, out, row0, nrows):  # type: ignore[no-untyped-def]
-    """:func:`auv_gym._rng.fill_lanes_inv` with its scratch."""
+    """:func:`auv_gym._rng_candidates.fill_lanes_inv` with its scratch."""
     pb = np.empty(nrows * st.shape[1])
     ti = np.empty(nrows * st.shape[1], dtype=np.int64)
-    _rng.fill_lanes_inv(st, out, row0, nrows, pb, ti)
+    _rng_candidates.fill_lanes_inv(st, out, row0, nrows, pb, ti)
 
 
 #: the same ziggurat, two passes across 64 SIMD lanes

@@ -16,7 +16,7 @@ contract (``auv_gym.integrators.stream_states``), as the Monte Carlo kernel draw
 - cross-stream correlation of neighbouring streams (lag 0 and lag 1).
 
 ``--generator bm`` checks the Box–Muller alternative instead, ``--generator inv`` the
-inversion one (Wichura's AS241 across SIMD lanes, ``auv_gym._rng.draw_lanes_inv``).
+inversion one (Wichura's AS241 across SIMD lanes, ``auv_gym._rng_candidates.draw_lanes_inv``).
 Prints a table; exit 0.
 
 Usage: ``python scripts/check_rng.py [--draws 100000000] [--streams 1024]``
@@ -32,7 +32,7 @@ import time
 import numpy as np
 from scipy import stats
 
-from auv_gym import _rng
+from auv_gym import _rng, _rng_candidates
 from auv_gym.integrators import stream_states
 
 
@@ -48,8 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     blocks = max(1, args.draws // (rows * L))
     n = blocks * rows * L
     st = np.ascontiguousarray(stream_states(args.seed, L).T)
-    draw = {"ziggurat": _rng.draw_columns, "bm": _rng.draw_lanes_bm,
-            "inv": _rng.draw_lanes_inv}[args.generator]
+    draw = {"ziggurat": _rng.draw_columns, "bm": _rng_candidates.draw_lanes_bm,
+            "inv": _rng_candidates.draw_lanes_inv}[args.generator]
     edges = stats.norm.ppf(np.linspace(0, 1, 1001))[1:-1]
     grid = np.linspace(-6, 6, 10_001)
     tails = np.array([1.0, 2.0, 3.0, _rng.ZIG_R, 4.0, 4.5, 5.0])

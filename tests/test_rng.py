@@ -1,4 +1,5 @@
-"""The kernels' random numbers (auv_gym._rng): xoshiro256++ and xoshiro256** against their
+"""The kernels' random numbers (auv_gym._rng) and the candidates measured against them
+(auv_gym._rng_candidates): xoshiro256++ and xoshiro256** against their
 reference C code, the ziggurat's tables against numpy's, the N(0, 1) law of the kernels'
 generator and of the Box–Muller and inversion (AS241) alternatives (moments, KS,
 chi-square, tails), AS241 against scipy's independent ``ndtri``, lane-wise fills against
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import special, stats
 
-from auv_gym import _rng
+from auv_gym import _rng, _rng_candidates
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0
 from auv_gym.integrators import sample_paths, stream_states
 from auv_gym.noise import PAPER_HIGH
@@ -56,7 +57,7 @@ def test_xoshiro_generators_match_reference_code() -> None:
     seed = np.random.SeedSequence(7).generate_state(4, np.uint64)
     ref = [int(v) for v in seed]
     assert [int(v) for v in _rng.draw_raw(seed.copy(), 50)] == _plusplus(ref, 50)
-    assert [int(v) for v in _rng.draw_raw(seed.copy(), 50, True)] == _starstar(ref, 50)
+    assert [int(v) for v in _rng_candidates.draw_raw_ss(seed.copy(), 50)] == _starstar(ref, 50)
 
 
 def test_ziggurat_tables_match_numpy_constants() -> None:
@@ -103,7 +104,7 @@ def test_kernel_generator_follows_the_normal_law(columns: np.ndarray) -> None:
 
 def test_box_muller_follows_the_normal_law() -> None:
     st = np.ascontiguousarray(stream_states(5, 64).T)
-    z = _rng.draw_lanes_bm(st, 20_000).ravel()
+    z = _rng_candidates.draw_lanes_bm(st, 20_000).ravel()
     _check_normal_law(z)
     assert np.abs(z).max() < np.sqrt(-2 * np.log(2.0**-53))  # the stated bound 8.57
 
@@ -113,7 +114,7 @@ def test_box_muller_log_sin_cos_match_the_c_library() -> None:
     u = np.concatenate([[2.0**-53, 0.5, 1.0 - 2**-53, 1.0], rng.uniform(0, 1, 100_000),
                         2.0 ** rng.uniform(-53, 0, 100_000)])
     x = np.concatenate([[0.0, np.pi / 4], rng.uniform(0, np.pi / 4, 100_000)])
-    lg, sn, cs = _rng.log_sincos(u, x)
+    lg, sn, cs = _rng_candidates.log_sincos(u, x)
     ref = np.log(u)
     assert np.all(np.abs(lg - ref) <= 2 * np.spacing(np.abs(ref)) + 1e-300)
     assert np.max(np.abs(sn - np.sin(x))) <= 2.3e-16
@@ -121,8 +122,8 @@ def test_box_muller_log_sin_cos_match_the_c_library() -> None:
 
 
 _DRAWS = {"columns": (_rng.draw_columns, _rng.draw_normals),
-          "bm": (_rng.draw_lanes_bm, _rng.draw_normals_bm),
-          "inv": (_rng.draw_lanes_inv, _rng.draw_normals_inv)}
+          "bm": (_rng_candidates.draw_lanes_bm, _rng_candidates.draw_normals_bm),
+          "inv": (_rng_candidates.draw_lanes_inv, _rng_candidates.draw_normals_inv)}
 
 
 @pytest.mark.parametrize("kind", ["columns", "bm", "inv"])
@@ -154,7 +155,7 @@ def test_inversion_matches_scipy_ndtri() -> None:
         (np.arange(2000) + 0.5) * 2.0**-53, 0.5 - (np.arange(2000) + 0.5) * 2.0**-53,
         edge, np.nextafter(edge, 0), np.nextafter(edge, 1)])
     p = p[(p > 0) & (p < 0.5)]
-    z = _rng.ppnd16(p)
+    z = _rng_candidates.ppnd16(p)
     ref = special.ndtri(p)
     assert np.max(np.abs(z / ref - 1.0)) < 2e-15
     assert np.any(p < np.exp(-25.0)) and np.any((p < 0.075) & (p > np.exp(-25.0)))
@@ -163,7 +164,7 @@ def test_inversion_matches_scipy_ndtri() -> None:
 def test_inversion_follows_the_normal_law() -> None:
     """The inversion generator's 1.28e6 draws from 64 path streams: moments, KS,
     chi-square and tails (with 3, 4, 5 sigma), neighbouring lanes uncorrelated."""
-    z = _rng.draw_lanes_inv(np.ascontiguousarray(stream_states(2027, 64).T), 20_000)
+    z = _rng_candidates.draw_lanes_inv(np.ascontiguousarray(stream_states(2027, 64).T), 20_000)
     _check_normal_law(z.ravel())
     n = z.size
     for c in (3.0, 4.0, 5.0):
