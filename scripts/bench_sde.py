@@ -312,6 +312,7 @@ def ceiling(n: int, steps: int, scheme: str, per_step: int,
 _BASELINE = """
 import json, sys, time
 import numpy as np
+import auv_gym
 from auv_gym.dynamics import PAPER_VEHICLE, PAPER_X0
 from auv_gym.integrators import simulate
 from auv_gym.noise import PAPER_HIGH
@@ -324,17 +325,23 @@ for scheme in ("em", "sra"):
     simulate(PAPER_VEHICLE, PAPER_HIGH, PAPER_X0, np.zeros(6), [steps * 0.01], n, dt=0.01,
              scheme=scheme, seed=1, backend="numba")
     out[scheme] = n * steps / (time.process_time() - t0)
+out["package"] = auv_gym.__file__
 print(json.dumps(out))
 """
 
 
 def baseline_rates(tree: str, n: int, steps: int) -> dict[str, float]:
     """Fast EM / SRA1 path-steps per CPU-s of the package in ``tree`` (a subprocess,
-    warm)."""
-    env = {**os.environ, "PYTHONPATH": os.path.abspath(tree)}
-    res = subprocess.run([sys.executable, "-c", _BASELINE, str(n), str(steps)], env=env,
-                         capture_output=True, text=True, check=True)
-    return json.loads(res.stdout.strip().splitlines()[-1])
+    warm). ``-P``: without it ``python -c`` puts the working directory first on sys.path,
+    and run from a checkout's root the child timed that checkout instead of ``tree``."""
+    tree = os.path.abspath(tree)
+    env = {**os.environ, "PYTHONPATH": tree}
+    res = subprocess.run([sys.executable, "-P", "-c", _BASELINE, str(n), str(steps)],
+                         env=env, capture_output=True, text=True, check=True)
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    if not out.pop("package").startswith(tree + os.sep):
+        raise RuntimeError(f"--baseline {tree}: the child imported another auv_gym")
+    return out
 
 
 def load() -> str:
@@ -351,6 +358,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", choices=("generators",), default=None,
                     help="print only the generator table (ns per normal)")
     args = ap.parse_args(argv)
+    if args.baseline and not os.path.isfile(os.path.join(args.baseline, "auv_gym",
+                                                         "__init__.py")):
+        ap.error(f"--baseline {args.baseline}: no auv_gym/__init__.py in it (pass the "
+                 "folder that holds the auv_gym package)")
     repeat = max(1, args.repeat) if args.repeat else (1 if args.quick else 3)
     path_steps = 2_000_000 if args.quick else 10_000_000
 

@@ -41,9 +41,19 @@ def main() -> None:
     args = ap.parse_args()
     cases = {k: (v, None) for k, v in CASES.items()}
     if args.baseline:
-        env = dict(os.environ, PYTHONPATH=os.path.abspath(args.baseline))
+        tree = os.path.abspath(args.baseline)
+        if not os.path.isfile(os.path.join(tree, "auv_gym", "__init__.py")):
+            ap.error(f"--baseline {args.baseline}: no auv_gym/__init__.py in it (pass the "
+                     "folder that holds the auv_gym package)")
+        env = dict(os.environ, PYTHONPATH=tree)
+        # -P: without it ``python -m`` puts the working directory first on sys.path, and
+        # run from a checkout's root the "baseline" imported that checkout.
+        where = subprocess.run([PY, "-P", "-c", "import auv_gym; print(auv_gym.__file__)"],
+                               env=env, capture_output=True, text=True, check=True)
+        if not where.stdout.strip().startswith(tree + os.sep):
+            raise RuntimeError(f"--baseline {tree}: the child imported {where.stdout}")
         for k in ("auv-gym --help", "auv-gym predict"):
-            cases[f"{k} (baseline)"] = (CASES[k], env)
+            cases[f"{k} (baseline)"] = ([PY, "-P", *CASES[k][1:]], env)
     times: dict[str, list[float]] = {k: [] for k in cases}
     for cmd, env in cases.values():  # warm the file cache and numba's on-disk cache once
         subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True,
