@@ -311,6 +311,18 @@ def test_paper_out_is_staged_and_refuses_an_empty_name(capsys, tmp_path, monkeyp
 
     rc, out, err = _run(capsys, ["paper", "--out", "", "--paths", "2"])
     assert rc == 2 and out == "" and err.count("\n") == 1 and "--out" in err
+    # The crash run below asks for the same numbers: it gets the first run's reproduction
+    # (the library's, computed once; the Fokker–Planck solves are most of its cost) and
+    # is left to crash where it writes.
+    real, memo = paper.reproduce, {}
+
+    def reproduce_once(**kw):  # type: ignore[no-untyped-def]
+        key = repr(sorted(kw.items()))
+        if key not in memo:
+            memo[key] = real(**kw)
+        return memo[key]
+
+    monkeypatch.setattr(paper, "reproduce", reproduce_once)
     dest = tmp_path / "results"
     argv = ["paper", "--out", str(dest), "--paths", "2", "--dt", "0.05"]
     assert _run(capsys, argv)[0] == 0
@@ -326,6 +338,7 @@ def test_paper_out_is_staged_and_refuses_an_empty_name(capsys, tmp_path, monkeyp
     assert rc == 1 and err.count("\n") == 1 and "No space left on device" in err
     assert {p.name: p.read_bytes() for p in dest.iterdir()} == before  # untouched
     assert sorted(os.listdir(tmp_path)) == ["results"]  # no staging folder left
+    assert len(memo) == 1  # both runs asked for the one reproduction
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("keep")
