@@ -518,12 +518,15 @@ def propagate_moments(
         acc = (tau * params.input_scale).reshape(1, STATE_DIM)
         Q = np.diag(g * g).reshape(1, STATE_DIM, STATE_DIM)
     else:
+        # C order throughout: a broadcast copy is F-ordered by default (its stride-0 axis
+        # sorts first), which made numba compile and cache _rk4_nb a second time
         shape = np.broadcast_shapes(mean.shape, tau.shape)
-        m = np.array(np.broadcast_to(mean, shape)).reshape(-1, STATE_DIM)
-        S = np.array(np.broadcast_to(P, (*shape, STATE_DIM))).reshape(-1, STATE_DIM,
-                                                                       STATE_DIM)
-        S = 0.5 * (S + np.swapaxes(S, -1, -2))
-        acc = np.array(np.broadcast_to(tau * params.input_scale, shape)).reshape(-1, STATE_DIM)
+        m = np.array(np.broadcast_to(mean, shape), order="C").reshape(-1, STATE_DIM)
+        S = np.array(np.broadcast_to(P, (*shape, STATE_DIM)), order="C").reshape(
+            -1, STATE_DIM, STATE_DIM)
+        S = np.ascontiguousarray(0.5 * (S + np.swapaxes(S, -1, -2)))
+        acc = np.array(np.broadcast_to(tau * params.input_scale, shape), order="C").reshape(
+            -1, STATE_DIM)
         gg = np.broadcast_to(g * g, shape).reshape(-1, STATE_DIM)
         Q = np.zeros((gg.shape[0], STATE_DIM, STATE_DIM))
         Q[:, _DIAG, _DIAG] = gg
