@@ -86,12 +86,19 @@ def staged_dir(final: str | os.PathLike[str], *,
     final = check_replaceable(final)
     parent = final.absolute().parent
     stage: Path | None = None
-    try:  # from the folder's creation on, so a Ctrl-C during its chmod removes it too
+    try:  # from before the folder's creation on, so a Ctrl-C at any point removes it
         try:
             parent.mkdir(parents=True, exist_ok=True)
-            stage = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".partial",
-                                          dir=parent))
-            stage.chmod(0o777 & ~_umask())  # mkdtemp makes 0700; a results folder is ordinary
+            # The name is known before the folder exists (tempfile.mkdtemp names it only on
+            # return: a Ctrl-C just after its mkdir left a folder this code never knew of).
+            for cand in tempfile._get_candidate_names():  # tempfile's random names
+                stage = parent / f".{final.name}.{cand}.partial"
+                try:
+                    stage.mkdir()  # mode 0o777 less the umask: an ordinary results folder
+                    break
+                except FileExistsError:  # another process's: not ours to remove
+                    stage = None
+            assert stage is not None
         except OSError as err:
             raise OutputError(f"cannot create a folder beside {str(final)!r}: "
                               f"{err.strerror or err}") from None

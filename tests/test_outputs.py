@@ -44,6 +44,27 @@ def test_failed_run_leaves_previous_outputs(tmp_path, exc):
     assert [p.name for p in tmp_path.iterdir()] == ["res"]
 
 
+def test_a_ctrl_c_just_after_the_staging_folder_is_made_leaves_nothing(tmp_path, monkeypatch):
+    """The Ctrl-C a watcher sends the moment the staging folder appears lands right after
+    its mkdir returns: here raised from mkdir itself, once the folder exists (the sweep's
+    Ctrl-C test in tests/test_ray_seam.py hits that moment at random)."""
+    real = os.mkdir
+
+    def mkdir_then_ctrl_c(path, *args, **kwargs):  # type: ignore[no-untyped-def]
+        real(path, *args, **kwargs)
+        if str(path).endswith(".partial"):
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "mkdir", mkdir_then_ctrl_c)
+    with pytest.raises(KeyboardInterrupt), staged_dir(tmp_path / "res"):
+        pass
+    assert os.listdir(tmp_path) == []
+    (tmp_path / "res").mkdir()  # with a previous result beside it too
+    with pytest.raises(KeyboardInterrupt), staged_dir(tmp_path / "res"):
+        pass
+    assert os.listdir(tmp_path) == ["res"]
+
+
 def test_foreign_folder_is_refused_not_wiped(tmp_path):
     (tmp_path / "mine.txt").write_text("precious")
     with pytest.raises(OutputError, match="not written by auv-gym"), staged_dir(tmp_path):
