@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install paper test lint bench clean
+.PHONY: install paper test lint bench clean clean-cache
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -28,5 +28,10 @@ test: $(STAMP) lint
 bench: $(STAMP)
 	$(PY) scripts/bench_sde.py
 
-clean:
+clean: clean-cache
 	rm -rf $(VENV) results .pytest_cache
+
+# numba invalidates a cached kernel only when its own file changes, not a helper it
+# inlines from another module (README, Layout): after editing one, drop the caches.
+clean-cache:
+	find auv_gym -name '*.nbi' -delete -o -name '*.nbc' -delete
