@@ -302,6 +302,7 @@ def test_scenarios_have_one_spelling():
     (["--estimators", "nosuchmodule:Filter"], "--estimators"),
     (["--estimators", "math:pi"], "--estimators"),
     (["--ref-particles", "5"], "--ref-particles"),
+    (["--smc-particles", "5"], "--smc-particles"),
     (["--enkf-inflation", "0.5"], "--enkf-inflation"),
     (["--mc-paths", "1"], "--mc-paths"),
     (["--closure-times", "0,50"], "--closure-times"),
@@ -312,6 +313,31 @@ def test_bad_input_exits_2_naming_the_option(capsys, argv, option):
     rc, out, err = run_cli(capsys, argv)
     assert rc == 2 and out == ""
     assert err.count("\n") == 1 and option in err
+
+
+def test_smc_particles_reach_the_smc(capsys):
+    # --smc-particles is the smc's particle count: the CLI's row equals the library's
+    # smc with that count and the benchmark's seed for it, on the same truth runs.
+    from auv_gym.estimators.bench import estimator_seed, run_seed
+
+    rc, out, err = run_cli(capsys, ["--runs", "2", "--seed", "3", "--t-end", "0.4",
+                                    "--scenario", "dvl-only", "--estimators", "smc",
+                                    "--smc-particles", "40", "--mc-paths", "0",
+                                    "--closure-times", "none", "--ukf-steps", "0", "--json"])
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert doc["settings"]["smc_particles"] == 40
+    sc = bench_scenario("dvl-only").replace(t_end=0.4)
+    truth = simulate_truth(sc, 2, seed=3)
+    base = estimator_seed(3, "smc")
+    mse = []
+    for r in range(2):
+        est = make_estimator("smc", sc, n_particles=40, seed=run_seed(base, r))
+        assert est.n == 40
+        runs = run_estimator(est, truth.subset([r]))
+        m = evaluate(runs, truth.subset([r]), t_min=doc["rows"][0]["t_min"])
+        mse.append(m.rmse_linear ** 2)
+    assert math.isclose(doc["rows"][0]["rmse_linear"], math.sqrt(np.mean(mse)), rel_tol=1e-9)
 
 
 def test_help_lists_the_registries(capsys, monkeypatch):
