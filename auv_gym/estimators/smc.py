@@ -64,6 +64,7 @@ from auv_gym.dynamics import STATE_DIM, Array, VehicleParams
 from auv_gym.estimators.base import Estimator
 from auv_gym.estimators.particle import (
     _chol_psd,
+    check_particle_options,
     ess,
     normalized,
     predictive_innovation,
@@ -147,16 +148,13 @@ class PathSMC(Estimator):
                  ess_resample: float = 0.5, lag: float = 20.0, seed: int | None = 0,
                  name: str = "smc") -> None:
         super().__init__(params, noise, tau)
-        if isinstance(n_particles, bool) or not isinstance(n_particles, int | np.integer) \
-                or n_particles < 10:
-            raise ValueError(f"n_particles must be an integer >= 10, got {n_particles!r}")
+        check_particle_options(n_particles, dt, ess_resample, 0.0, 0.0)
         if isinstance(moves, bool) or not isinstance(moves, int | np.integer) or moves < 1:
             raise ValueError(f"moves must be an integer >= 1, got {moves!r}")
-        for nm, v in (("dt", dt), ("lag", lag)):
-            if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{nm} must be finite and > 0, got {v!r}")
-        if not (math.isfinite(ess_resample) and 0 < ess_resample < 1):
-            raise ValueError(f"ess_resample must be in (0, 1), got {ess_resample}")
+        if not (math.isfinite(lag) and lag > 0):
+            raise ValueError(f"lag must be finite and > 0, got {lag!r}")
+        if ess_resample == 0:
+            raise ValueError("ess_resample must be in (0, 1), got 0")
         self.n = int(n_particles)
         self.sde_dt = float(dt)
         self.moves = int(moves)
