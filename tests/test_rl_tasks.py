@@ -85,34 +85,6 @@ def test_domain_randomized_training_is_reproducible_and_records_its_ranges(
     _plain_load_acts_in_box(res.last_model, "AUVStabilize-v0", "sac")
 
 
-def test_randomized_run_evaluates_on_randomized_episodes(tmp_path: Path) -> None:
-    """The evaluation (one, at the last step) replayed by hand on DomainRandomizedEnv rows
-    seeded like SB3's DummyVecEnv (eval seed + row): the same returns."""
-    import numpy as np
-
-    from auv_gym.envs.randomize import DomainRandomizedEnv
-    from auv_gym.rl.policy import load_sb3_policy
-    from auv_gym.rl.train import EVAL_SEED_OFFSET
-
-    hp = {**TINY["sac"], "eval_freq": 160, "n_eval_episodes": 2}
-    res = train("sac", seed=3, out=tmp_path / "run", hyperparams=hp, progress=False,
-                log_curves=False, randomize=True)
-    meta = json.loads((res.out / "metadata.json").read_text())
-    assert meta["eval"]["randomized"] is True
-    logged = np.load(res.out / "evaluations.npz")["results"][-1]
-    policy = load_sb3_policy(res.out / "best_model.zip")
-    replay = []
-    for row in range(2):
-        env = DomainRandomizedEnv("AUVStabilize-v0")
-        obs, _ = env.reset(seed=3 + EVAL_SEED_OFFSET + row)
-        total, done = 0.0, False
-        while not done:
-            obs, r, term, trunc, _ = env.step(policy.select_action(obs))
-            total, done = total + r, term or trunc
-        replay.append(total)
-    np.testing.assert_allclose(sorted(logged), sorted(replay), rtol=1e-4)
-
-
 def test_sensor_observation_training_and_cli_task(tmp_path: Path,
                                                   capsys: pytest.CaptureFixture[str]) -> None:
     import yaml

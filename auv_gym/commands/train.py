@@ -54,9 +54,8 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--randomize", action="store_true",
                    help="domain randomization while training (vehicle mass/inertia "
                         "+-20%%, noise preset x [0.7, 1.4], an OU current half the time, "
-                        "initial box x [0.5, 1.5]; auv_gym.envs.randomize); the evaluations "
-                        "(and so the best model) are then on randomized episodes too, the "
-                        "same draws every time")
+                        "initial box x [0.5, 1.5]; auv_gym.envs.randomize); evaluations "
+                        "stay on the nominal env of --noise")
     p.add_argument("--timesteps", default=None, metavar="N",
                    help="environment steps (default: n_timesteps of the YAML)")
     p.add_argument("--seed", default="0", metavar="S", help="seed of everything (default 0)")

@@ -396,10 +396,8 @@ def train(
         actuation: the env's actuation (``wrench``, ``thrusters``, ``torpedo``).
         randomize: train under domain randomization (:mod:`auv_gym.envs.randomize`:
             vehicle ±20 %, noise preset and scale, OU current, initial box; ``noise`` is
-            then not used); the evaluations (and so the best model) are then on
-            randomized episodes too, the same draws at every evaluation (eval seed), so
-            the best model is chosen on the distribution it is trained for (on the
-            nominal env alone it was blind to rough sea and the current, TUNING.md).
+            then not used for training); the evaluations stay on the nominal env of
+            ``noise``.
 
     Returns:
         A :class:`TrainResult`.
@@ -472,7 +470,7 @@ def train(
     if freq > 0:
         eval_env = make_vec_env(min(n_eval, EVAL_ROWS), seed + EVAL_SEED_OFFSET, env_kwargs,
                                 normalize, gamma, training=False, action_margin=margin,
-                                env_id=task, randomize=randomize, belief=belief)
+                                env_id=task, belief=belief)
     cls = SAC if algo == "sac" else PPO
     curves = None
     try:
@@ -503,8 +501,6 @@ def train(
             meta = _metadata(stage, algo, noise, env_kwargs, seed, model, total, n_envs, hp,
                              normalize, freq, n_eval, info["command"], torch_threads, wall)
             meta["env_id"], meta["obs"], meta["actuation"] = task, obs, actuation
-            if meta["eval"] is not None:
-                meta["eval"]["randomized"] = randomize
             if randomize:
                 from dataclasses import asdict
 
