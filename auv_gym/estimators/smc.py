@@ -190,11 +190,13 @@ class PathSMC(Estimator):
         assert Z0 is not None
         return self.m0 + Z0 @ self.L0.T
 
-    def _replay(self, Z0: Array | None, blocks: list[Array]) -> tuple[Array, Array]:
-        """States now and the readings' log-likelihood of the paths (Z0, blocks)."""
+    def _replay(self, Z0: Array | None, blocks: list[Array],
+                events: list[tuple[Any, ...]] | None = None) -> tuple[Array, Array]:
+        """States and the readings' log-likelihood of the paths (Z0, blocks) after
+        ``events`` (default all of them: the states now)."""
         X = np.ascontiguousarray(self._origin(Z0))
         ll = np.zeros(self.n)
-        for ev in self.events:
+        for ev in self.events if events is None else events:
             if ev[0] == "p":
                 sra1_substeps(X, self.blocks[ev[1]][0], blocks[ev[1]], self.g, self._f,
                               self._c)
@@ -220,7 +222,7 @@ class PathSMC(Estimator):
     def _trim(self) -> None:
         """Freeze the path older than ``lag`` (module docstring): its end states become
         the origin, its readings' (now constant) log-likelihood leaves the target."""
-        total = sum(h * b.shape[0] for h, b in self.blocks)
+        total = sum(self._dur(i) for i in range(len(self.blocks)))
         cut = 0
         while cut < len(self.blocks) and total - self._dur(cut) >= self.lag:
             total -= self._dur(cut)
@@ -229,14 +231,8 @@ class PathSMC(Estimator):
             return
         pos = next(i for i, ev in enumerate(self.events) if ev[0] == "p" and ev[1] == cut) \
             if cut < len(self.blocks) else len(self.events)
-        X = np.ascontiguousarray(self._origin(self.Z0))
-        for ev in self.events[:pos]:
-            if ev[0] == "p":
-                sra1_substeps(X, self.blocks[ev[1]][0], self.blocks[ev[1]][1], self.g,
-                              self._f, self._c)
-            else:
-                _, sensor, z, cols = ev
-                self.loglik = self.loglik - sensor.log_likelihood(z - X[:, cols])
+        X, ll = self._replay(self.Z0, self._normals(), self.events[:pos])
+        self.loglik = self.loglik - ll
         self.X0, self.Z0 = X, None
         self.blocks = self.blocks[cut:]
         self.events = [ev if ev[0] == "r" else ("p", ev[1] - cut) for ev in self.events[pos:]]
