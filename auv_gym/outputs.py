@@ -24,8 +24,10 @@ never write into the same temporary file and the last complete file wins.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
+import secrets
 import shutil
 import tempfile
 import time
@@ -91,14 +93,15 @@ def staged_dir(final: str | os.PathLike[str], *,
             parent.mkdir(parents=True, exist_ok=True)
             # The name is known before the folder exists (tempfile.mkdtemp names it only on
             # return: a Ctrl-C just after its mkdir left a folder this code never knew of).
-            for cand in tempfile._get_candidate_names():  # tempfile's random names
-                stage = parent / f".{final.name}.{cand}.partial"
+            for _ in range(tempfile.TMP_MAX):  # as many tries as mkdtemp makes
+                stage = parent / f".{final.name}.{secrets.token_hex(4)}.partial"
                 try:
                     stage.mkdir()  # mode 0o777 less the umask: an ordinary results folder
                     break
                 except FileExistsError:  # another process's: not ours to remove
                     stage = None
-            assert stage is not None
+            if stage is None:
+                raise FileExistsError(errno.EEXIST, "no unused staging folder name")
         except OSError as err:
             raise OutputError(f"cannot create a folder beside {str(final)!r}: "
                               f"{err.strerror or err}") from None
